@@ -1,0 +1,289 @@
+"""CPU backend: Numba ``prange`` loops (all cores) around the per-particle physics.
+
+Only loop code lives here; the physics is in :mod:`mpsflow.operators` and
+:mod:`mpsflow.neighbours`. Reductions are blocked in a fixed number of chunks so results do not
+depend on the thread count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from . import neighbours as nb
+from . import operators as op
+from .particles import FLUID, GHOST
+
+NBLOCKS = 256  # fixed reduction blocks: deterministic sums for any number of threads
+
+
+# ---------------------------------------------------------------- neighbour search
+@njit(cache=True)
+def cell_sort(pos, ptype, ox, oy, oz, inv_w, nx, ny, nz):
+    """Counting sort of particles by cell: returns (cell_start, sorted_idx, cell_of_particle)."""
+    n = ptype.shape[0]
+    ncells = nx * ny * nz
+    cell = np.empty(n, dtype=np.uint32)
+    counts = np.zeros(ncells + 2, dtype=np.uint32)
+    for i in range(n):
+        c = nb.particle_cell(i, pos, ptype, ox, oy, oz, inv_w, nx, ny, nz)
+        cell[i] = c
+        counts[c + 1] += 1
+    for c in range(ncells + 1):
+        counts[c + 1] += counts[c]
+    fill = counts[:-1].copy()
+    sorted_idx = np.empty(n, dtype=np.uint32)
+    for i in range(n):
+        c = cell[i]
+        sorted_idx[fill[c]] = i
+        fill[c] += 1
+    return counts, sorted_idx, cell
+
+
+@njit(parallel=True, cache=True)
+def _count_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, counts):
+    dummy = np.empty(0, dtype=np.uint32)
+    for i in prange(ptype.shape[0]):
+        counts[i + 1] = nb.scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w,
+                                           nx, ny, nz, r2, dummy, -1)
+
+
+@njit(parallel=True, cache=True)
+def _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_start, nbr):
+    for i in prange(ptype.shape[0]):
+        nb.scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2,
+                           nbr, np.int64(nbr_start[i]))
+
+
+def neighbour_list(pos, ptype, grid, radius):
+    """Cell list + padded neighbour list within ``radius``: (nbr_start, nbr, sorted_idx)."""
+    ox, oy, oz = grid.origin
+    nx, ny, nz = grid.shape
+    inv_w = 1.0 / grid.width
+    cell_start, sorted_idx, _ = cell_sort(pos, ptype, ox, oy, oz, inv_w, nx, ny, nz)
+    counts = np.zeros(ptype.shape[0] + 1, dtype=np.uint32)
+    r2 = radius * radius
+    _count_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, counts)
+    nbr_start = np.cumsum(counts, dtype=np.uint64)
+    if nbr_start[-1] >= 2**32:
+        raise MemoryError("neighbour list exceeds 2^32 entries")
+    nbr_start = nbr_start.astype(np.uint32)
+    nbr = np.empty(int(nbr_start[-1]), dtype=np.uint32)
+    _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_start, nbr)
+    return nbr_start, nbr, sorted_idx
+
+
+# ---------------------------------------------------------------- explicit stages
+@njit(parallel=True, cache=True)
+def viscosity_gravity(pos, vel, ptype, nbr_start, nbr, re_lap, lap_coef, nu, dt, gx, gy, gz, vel_star):
+    for i in prange(ptype.shape[0]):
+        u, v, w = op.viscosity_gravity(i, pos, vel, ptype, nbr_start, nbr, re_lap, lap_coef, nu, dt, gx, gy, gz)
+        vel_star[0, i] = u
+        vel_star[1, i] = v
+        vel_star[2, i] = w
+
+
+@njit(parallel=True, cache=True)
+def move(pos, vel, ptype, dt, out):
+    """out = pos + dt vel for fluid particles (SPEC eq. 12 and 15); others stay."""
+    for i in prange(ptype.shape[0]):
+        if ptype[i] == FLUID:
+            out[0, i] = pos[0, i] + dt * vel[0, i]
+            out[1, i] = pos[1, i] + dt * vel[1, i]
+            out[2, i] = pos[2, i] + dt * vel[2, i]
+        else:
+            out[0, i] = pos[0, i]
+            out[1, i] = pos[1, i]
+            out[2, i] = pos[2, i]
+
+
+@njit(parallel=True, cache=True)
+def collision(pos, vel, ptype, nbr_start, nbr, dist, restitution, dt, vel_out, pos_inout):
+    for i in prange(ptype.shape[0]):
+        u, v, w = op.collision(i, pos, vel, ptype, nbr_start, nbr, dist, restitution)
+        vel_out[0, i] = u
+        vel_out[1, i] = v
+        vel_out[2, i] = w
+    for i in prange(ptype.shape[0]):
+        pos_inout[0, i] += dt * (vel_out[0, i] - vel[0, i])
+        pos_inout[1, i] += dt * (vel_out[1, i] - vel[1, i])
+        pos_inout[2, i] += dt * (vel_out[2, i] - vel[2, i])
+
+
+@njit(parallel=True, cache=True)
+def number_density_and_surface(pos, ptype, nbr_start, nbr, re, n0, d_over_n0, low, high, alpha_f0, ndens, bc):
+    for i in prange(ptype.shape[0]):
+        n, fx, fy, fz = op.number_density_and_asymmetry(i, pos, ptype, nbr_start, nbr, re)
+        ndens[i] = n
+        bc[i] = op.boundary_condition(ptype[i], n, fx, fy, fz, n0, d_over_n0, low, high, alpha_f0)
+
+
+@njit(parallel=True, cache=True)
+def ppe_system(pos, vel, ptype, bc, ndens, nbr_start, nbr, re, d_over_n0, n0, gamma, rho, dt,
+               re_lap, lap_coef, b, row_len, col, val, diag):
+    for i in prange(ptype.shape[0]):
+        b[i] = op.ppe_source(i, pos, vel, ptype, bc, ndens, nbr_start, nbr, re, d_over_n0, n0, gamma, rho, dt)
+        cnt, d = op.ppe_row(i, pos, ptype, bc, nbr_start, nbr, re_lap, lap_coef, col, val)
+        row_len[i] = cnt
+        diag[i] = d
+
+
+@njit(parallel=True, cache=True)
+def gradient_correction(pos, vel_star, pressure, ptype, nbr_start, nbr, re, d_over_n0, form, dt, rho, vel):
+    """SPEC eq. (14): V^{n+1} = V* - (dt/rho) <grad P^{n+1}> (fluid); others at rest."""
+    c = dt / rho
+    for i in prange(ptype.shape[0]):
+        gx, gy, gz = op.pressure_gradient(i, pos, pressure, ptype, nbr_start, nbr, re, d_over_n0, form)
+        if ptype[i] == FLUID:
+            vel[0, i] = vel_star[0, i] - c * gx
+            vel[1, i] = vel_star[1, i] - c * gy
+            vel[2, i] = vel_star[2, i] - c * gz
+        else:
+            vel[0, i] = 0.0
+            vel[1, i] = 0.0
+            vel[2, i] = 0.0
+
+
+@njit(parallel=True, cache=True)
+def remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2):
+    """Fluid particles outside the domain box (or with non-finite position) become GHOST."""
+    lost = 0
+    for i in prange(ptype.shape[0]):
+        if ptype[i] == FLUID:
+            x = pos[0, i]
+            y = pos[1, i]
+            z = pos[2, i]
+            if not (x >= lo0 and x <= hi0 and y >= lo1 and y <= hi1 and z >= lo2 and z <= hi2):
+                ptype[i] = GHOST
+                vel[0, i] = 0.0
+                vel[1, i] = 0.0
+                vel[2, i] = 0.0
+                lost += 1
+    return lost
+
+
+@njit(parallel=True, cache=True)
+def fluid_stats(pos_a, pos_b, vel, ptype, bc):
+    """(max |V|, max |pos_a - pos_b|, surface count) over fluid particles."""
+    n = ptype.shape[0]
+    vmax = np.zeros(NBLOCKS)
+    dmax = np.zeros(NBLOCKS)
+    surf = np.zeros(NBLOCKS, dtype=np.int64)
+    size = (n + NBLOCKS - 1) // NBLOCKS
+    for blk in prange(NBLOCKS):
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            if ptype[i] == FLUID:
+                v2 = vel[0, i] ** 2 + vel[1, i] ** 2 + vel[2, i] ** 2
+                d2 = (pos_a[0, i] - pos_b[0, i]) ** 2 + (pos_a[1, i] - pos_b[1, i]) ** 2 + (pos_a[2, i] - pos_b[2, i]) ** 2
+                vmax[blk] = max(vmax[blk], v2)
+                dmax[blk] = max(dmax[blk], d2)
+                if bc[i] == op.SURFACE:
+                    surf[blk] += 1
+    return np.sqrt(vmax.max()), np.sqrt(dmax.max()), surf.sum()
+
+
+# ---------------------------------------------------------------- PPE solver (Jacobi PCG)
+@njit(parallel=True, cache=True)
+def _matvec_dot(row_start, row_len, col, val, diag, p, q):
+    """q = A p; returns p·q (blocked)."""
+    n = p.shape[0]
+    part = np.zeros(NBLOCKS)
+    size = (n + NBLOCKS - 1) // NBLOCKS
+    for blk in prange(NBLOCKS):
+        s = 0.0
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            qi = op.row_times(i, row_start, row_len, col, val, diag, p)
+            q[i] = qi
+            s += p[i] * qi
+        part[blk] = s
+    return part.sum()
+
+
+@njit(parallel=True, cache=True)
+def _update(x, r, p, q, diag, alpha, precondition):
+    """x += alpha p; r -= alpha q; returns (r·r, r·z) with z = r / diag (or r)."""
+    n = x.shape[0]
+    rr = np.zeros(NBLOCKS)
+    rz = np.zeros(NBLOCKS)
+    size = (n + NBLOCKS - 1) // NBLOCKS
+    for blk in prange(NBLOCKS):
+        a = 0.0
+        c = 0.0
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            x[i] += alpha * p[i]
+            ri = r[i] - alpha * q[i]
+            r[i] = ri
+            a += ri * ri
+            c += ri * ri / diag[i] if precondition else ri * ri
+        rr[blk] = a
+        rz[blk] = c
+    return rr.sum(), rz.sum()
+
+
+@njit(parallel=True, cache=True)
+def _direction(p, r, diag, beta, precondition):
+    for i in prange(p.shape[0]):
+        z = r[i] / diag[i] if precondition else r[i]
+        p[i] = z + beta * p[i]
+
+
+@njit(parallel=True, cache=True)
+def _residual(row_start, row_len, col, val, diag, x, b, r, p, precondition):
+    """r = b - A x, p = M^-1 r; returns (b·b, r·r, r·p)."""
+    n = x.shape[0]
+    bb = np.zeros(NBLOCKS)
+    rr = np.zeros(NBLOCKS)
+    rz = np.zeros(NBLOCKS)
+    size = (n + NBLOCKS - 1) // NBLOCKS
+    for blk in prange(NBLOCKS):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            ri = b[i] - op.row_times(i, row_start, row_len, col, val, diag, x)
+            r[i] = ri
+            zi = ri / diag[i] if precondition else ri
+            p[i] = zi
+            s0 += b[i] * b[i]
+            s1 += ri * ri
+            s2 += ri * zi
+        bb[blk] = s0
+        rr[blk] = s1
+        rz[blk] = s2
+    return bb.sum(), rr.sum(), rz.sum()
+
+
+def solve_pcg(row_start, row_len, col, val, diag, b, x, tol, max_iter, precondition=True, work=None):
+    """Preconditioned CG on A x = b, x is the warm start and the result (in place).
+
+    Stops at ||r|| <= tol ||b||. Returns (iterations, relative residual).
+    """
+    n = b.shape[0]
+    if work is None or work[0].shape[0] != n:
+        work = (np.empty(n), np.empty(n), np.empty(n))
+    r, p, q = work
+    bb, rr, rz = _residual(row_start, row_len, col, val, diag, x, b, r, p, precondition)
+    if bb == 0.0:
+        x[:] = 0.0
+        return 0, 0.0
+    stop = tol * tol * bb
+    it = 0
+    while rr > stop and it < max_iter:
+        pq = _matvec_dot(row_start, row_len, col, val, diag, p, q)
+        if pq <= 0.0:
+            break
+        alpha = rz / pq
+        rr, rz_new = _update(x, r, p, q, diag, alpha, precondition)
+        beta = rz_new / rz
+        rz = rz_new
+        _direction(p, r, diag, beta, precondition)
+        it += 1
+    return it, float(np.sqrt(rr / bb))
+
+
+@njit(parallel=True, cache=True)
+def clip_and_zero(pressure, bc, clip):
+    """P = 0 off the unknowns (surface, dummy, lost); optionally P = max(P, 0)."""
+    for i in prange(pressure.shape[0]):
+        if bc[i] != op.INNER or (clip and pressure[i] < 0.0):
+            pressure[i] = 0.0

@@ -1,0 +1,163 @@
+"""Device backends: where the arrays live and which loops run the stages.
+
+``CpuBackend`` runs the Numba-parallel loops of :mod:`mpsflow.backend_cpu`; ``CudaBackend``
+(:mod:`mpsflow.backend_cuda`) the CUDA kernels built from the same per-particle functions.
+Both expose the stage methods the time step calls.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import backend_cpu as k
+from .particles import ParticleSet
+
+
+def cuda_available() -> bool:
+    """True when numba-cuda finds a usable GPU (or the simulator is enabled)."""
+    try:
+        from numba import cuda
+
+        return bool(cuda.is_available())
+    except Exception:  # no driver, no toolkit, import failure
+        return False
+
+
+def make_backend(device: str = "cpu", precision: str = "float64"):
+    """``cpu``, ``cuda`` or ``auto`` (CUDA when usable, else CPU)."""
+    if device == "auto":
+        device = "cuda" if cuda_available() else "cpu"
+    if device == "cpu":
+        return CpuBackend(precision=precision)
+    if device == "cuda":
+        if not cuda_available():
+            raise RuntimeError("--device cuda: no usable CUDA GPU found (numba.cuda.is_available() is False)")
+        from .backend_cuda import CudaBackend
+
+        return CudaBackend(precision=precision)
+    raise ValueError(f"unknown device {device!r}: use cpu, cuda or auto")
+
+
+@dataclass
+class CpuState:
+    p: ParticleSet
+    params: object
+    grid: object
+    domain: object
+    pos_star: np.ndarray
+    vel_star: np.ndarray
+    vel_tmp: np.ndarray
+    bc: np.ndarray
+    b: np.ndarray
+    diag: np.ndarray
+    row_len: np.ndarray
+    nbr_start: np.ndarray = None
+    nbr: np.ndarray = None
+    sorted_idx: np.ndarray = None
+    col: np.ndarray = None
+    val: np.ndarray = None
+    work: tuple = None
+
+
+class CpuBackend:
+    """All CPU cores through Numba ``parallel=True`` (thread count: ``numba.set_num_threads``)."""
+
+    name = "cpu"
+
+    def __init__(self, precision="float64"):
+        if precision != "float64":
+            raise ValueError("the CPU backend runs in float64; float32 is a CUDA option")
+        self.precision = precision
+
+    # -------------------------------------------------------------- memory
+    def upload(self, particles: ParticleSet, params, grid, domain) -> CpuState:
+        n = particles.n
+        return CpuState(
+            p=particles, params=params, grid=grid, domain=domain,
+            pos_star=particles.pos.copy(), vel_star=np.zeros((3, n)), vel_tmp=np.zeros((3, n)),
+            bc=np.full(n, 2, dtype=np.uint8), b=np.zeros(n), diag=np.ones(n),
+            row_len=np.zeros(n, dtype=np.uint32),
+        )
+
+    def download(self, s: CpuState) -> ParticleSet:
+        s.p.free_surface = (s.bc == 1).astype(np.uint8)
+        return s.p
+
+    # -------------------------------------------------------------- stages
+    def build_neighbours(self, s: CpuState, reorder=False, at_star=False):
+        pm = s.params
+        if reorder and s.sorted_idx is not None:
+            self._reorder(s, s.sorted_idx)
+        pos = s.pos_star if at_star else s.p.pos
+        s.nbr_start, s.nbr, s.sorted_idx = k.neighbour_list(pos, s.p.ptype, s.grid, pm.search_radius)
+        if s.col is None or s.col.shape[0] < s.nbr.shape[0]:
+            size = int(s.nbr.shape[0] * 1.2) + 16
+            s.col = np.zeros(size, dtype=np.uint32)
+            s.val = np.zeros(size)
+
+    def _reorder(self, s: CpuState, order):
+        s.p.permute(order)
+        for name in ("b", "diag", "bc"):
+            setattr(s, name, getattr(s, name)[order].copy())
+        s.row_len = s.row_len[order].copy()
+        s.pos_star = s.p.pos.copy()
+
+    def viscosity_and_gravity(self, s: CpuState):
+        pm = s.params
+        gx, gy, gz = pm.gravity
+        k.viscosity_gravity(s.p.pos, s.p.vel, s.p.ptype, s.nbr_start, s.nbr, pm.re_lap, pm.lap_coef,
+                            pm.nu, pm.dt, gx, gy, gz, s.vel_star)
+
+    def predict_positions(self, s: CpuState) -> float:
+        """r* = r + dt V*, then collisions; returns the largest displacement since r^n."""
+        pm = s.params
+        k.move(s.p.pos, s.vel_star, s.p.ptype, pm.dt, s.pos_star)
+        if pm.collision:
+            k.collision(s.pos_star, s.vel_star, s.p.ptype, s.nbr_start, s.nbr, pm.collision_dist,
+                        pm.restitution, pm.dt, s.vel_tmp, s.pos_star)
+            s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
+        _, moved, _ = k.fluid_stats(s.pos_star, s.p.pos, s.vel_star, s.p.ptype, s.bc)
+        return float(moved)
+
+    def number_density_and_free_surface(self, s: CpuState, at_star=True):
+        pm = s.params
+        pos = s.pos_star if at_star else s.p.pos
+        k.number_density_and_surface(pos, s.p.ptype, s.nbr_start, s.nbr, pm.re_n, pm.consts.n0,
+                                     pm.d_over_n0, pm.low, pm.high, pm.alpha_f0, s.p.number_density, s.bc)
+
+    def assemble_pressure_equation(self, s: CpuState):
+        pm = s.params
+        k.ppe_system(s.pos_star, s.vel_star, s.p.ptype, s.bc, s.p.number_density, s.nbr_start, s.nbr,
+                     pm.re_n, pm.d_over_n0, pm.consts.n0, pm.gamma, pm.rho, pm.dt, pm.re_lap,
+                     pm.lap_coef, s.b, s.row_len, s.col, s.val, s.diag)
+
+    def solve_pressure(self, s: CpuState):
+        pm = s.params
+        k.clip_and_zero(s.p.pressure, s.bc, False)  # warm start: last pressure on the unknowns
+        if s.work is None or s.work[0].shape[0] != s.p.n:
+            s.work = tuple(np.empty(s.p.n) for _ in range(3))
+        it, res = k.solve_pcg(s.nbr_start, s.row_len, s.col, s.val, s.diag, s.b, s.p.pressure,
+                              pm.tol, pm.max_iter, pm.precondition, s.work)
+        k.clip_and_zero(s.p.pressure, s.bc, pm.clip)
+        return it, res
+
+    def correct_velocity_and_position(self, s: CpuState):
+        pm = s.params
+        k.gradient_correction(s.pos_star, s.vel_star, s.p.pressure, s.p.ptype, s.nbr_start, s.nbr,
+                              pm.re_n, pm.d_over_n0, pm.gradient_form, pm.dt, pm.rho, s.p.vel)
+        k.move(s.p.pos, s.p.vel, s.p.ptype, pm.dt, s.pos_star)  # r^{n+1} = r^n + dt V^{n+1}
+        s.p.pos, s.pos_star = s.pos_star, s.p.pos
+        vmax, _, surf = k.fluid_stats(s.p.pos, s.p.pos, s.p.vel, s.p.ptype, s.bc)
+        return float(vmax), int(surf)
+
+    def remove_escaped_particles(self, s: CpuState) -> int:
+        lo, hi = s.domain.lo, s.domain.hi
+        k.remove_escaped(s.p.pos, s.p.vel, s.p.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2])
+        return int(np.count_nonzero(s.p.ptype == 3))
+
+    def initial_state(self, s: CpuState):
+        self.build_neighbours(s)
+        s.pos_star[:] = s.p.pos
+        self.number_density_and_free_surface(s)

@@ -1,0 +1,70 @@
+"""Command line: ``mpsflow run CASE.toml --out DIR ...`` (see ``mpsflow run --help``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import __version__
+from .config import CaseError, load_case
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="mpsflow", description="MPS (Moving Particle Semi-implicit) solver for free-surface flow.")
+    ap.add_argument("--version", action="version", version=f"mpsflow {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="simulate a case file", description=(
+        "Simulate CASE.toml and write DIR/particles.pvd (+ DIR/vtk/*.vtu), DIR/probes.csv, "
+        "DIR/summary.json, DIR/case.toml (the case as run) and DIR/log.txt."))
+    r.add_argument("case", help="case file (TOML)")
+    r.add_argument("--out", required=True, help="output folder (must be new or empty unless --overwrite)")
+    lim = r.add_mutually_exclusive_group()
+    lim.add_argument("--steps", type=int, help="number of time steps (0: build particles, write summary.json, stop)")
+    lim.add_argument("--end-time", type=float, help="simulated end time [s] (default: the case's time.end_time)")
+    r.add_argument("--spacing", type=float, help="particle spacing l0 [m]; dt is scaled by the same factor (constant Courant number)")
+    r.add_argument("--output-interval", type=float, help="simulated time between particle outputs [s]")
+    r.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    r.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"), help="where to compute (default cpu)")
+    r.add_argument("--precision", default="float64", choices=("float64", "float32"), help="floating point precision")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case value, e.g. --set method.gamma=0.02 --set time.dt=5e-4 (repeatable)")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return ap
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "run":
+        return _run(args)
+    return 2
+
+
+def _run(args) -> int:
+    from .run import RunError, run_case
+
+    overrides = list(args.set)
+    if args.output_interval is not None:
+        overrides.append(f"time.output_interval={args.output_interval!r}")
+    try:
+        case = load_case(args.case, overrides=overrides, spacing=args.spacing)
+        if args.steps is not None and args.steps < 0:
+            raise CaseError(f"{args.case}: [--steps] must be >= 0, got {args.steps}")
+        run_case(case, args.out, steps=args.steps, end_time=args.end_time, device=args.device,
+                 precision=args.precision, threads=args.threads, progress=not args.no_progress,
+                 overwrite=args.overwrite)
+    except CaseError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except RunError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 3
+    except RuntimeError as e:  # e.g. --device cuda without a GPU
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

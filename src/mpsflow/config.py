@@ -1,0 +1,412 @@
+"""Case files: the TOML schema, its defaults (in one place: ``SCHEMA``), validation and overrides.
+
+A case file is a TOML document with the sections below. Every key has a type, a default (or is
+required) and a check; unknown keys, wrong types and impossible values raise :class:`CaseError`,
+whose message names the file, the key and the fix. Nothing is written before a case validates.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+
+class CaseError(ValueError):
+    """A case file (or an override) is invalid. The message names file, key and reason."""
+
+
+REQUIRED = object()
+
+
+@dataclass(frozen=True)
+class Key:
+    """One case-file key: its type, default, check and a line of documentation."""
+
+    kind: str  # "float", "int", "bool", "str", "vec" (2 or 3 floats), "choice"
+    default: Any
+    doc: str
+    check: Callable[[Any], str | None] | None = None
+    choices: tuple = ()
+
+
+def _positive(v):
+    return None if v > 0 else "must be > 0"
+
+
+def _non_negative(v):
+    return None if v >= 0 else "must be >= 0"
+
+
+def _fraction(v):
+    return None if 0 < v < 1 else "must lie strictly between 0 and 1"
+
+
+def _gamma(v):
+    return None if 0 <= v <= 1 else "must lie in [0, 1]"
+
+
+def _ratio_radius(v):
+    return None if 1.0 < v <= 5.0 else "must lie in (1, 5] (units of l0)"
+
+
+def _layers(v):
+    return None if 0 <= v <= 6 else "must be an integer in [0, 6]"
+
+
+# Defaults, documented in one place. Radii are in units of the particle spacing l0.
+SCHEMA: dict[str, dict[str, Key]] = {
+    "case": {
+        "name": Key("str", "case", "a short name, used in outputs"),
+        "dimension": Key("choice", REQUIRED, "2 or 3 (3D: z is up; 2D: y is up)", choices=(2, 3)),
+        "spacing": Key("float", REQUIRED, "particle spacing l0 [m]", _positive),
+        "description": Key("str", "", "free text"),
+    },
+    "physics": {
+        "density": Key("float", 1000.0, "fluid density rho [kg/m^3]", _positive),
+        "viscosity": Key("float", 1.01e-6, "kinematic viscosity nu [m^2/s]", _non_negative),
+        "gravity": Key("vec", None, "gravity vector [m/s^2]; default -9.81 along the up axis"),
+    },
+    "method": {
+        "re_number_density": Key("float", 2.1, "radius of number density, gradient, divergence and free-surface vector, in l0 (SPEC eq. 4, 5, 9)", _ratio_radius),
+        "re_laplacian": Key("float", None, "radius of the Laplacian (viscosity and PPE), in l0; default 3.1 in 2D, 2.1 in 3D (SPEC eq. 6)"),
+        "surface_low": Key("float", 0.80, "n* <= surface_low n0: free surface (SPEC eq. 8)", _fraction),
+        "surface_high": Key("float", 0.97, "n* >= surface_high n0: interior (SPEC §3)", _fraction),
+        "surface_alpha": Key("float", 0.9, "alpha = surface_alpha |F0| (SPEC eq. 10)", _positive),
+        "pressure_gradient": Key("choice", "symmetric", "gradient model: 'symmetric' (P_j + P_i), SPEC eq. 5, the paper's; 'minimum' (P_j - P_min), Koshizuka & Oka", choices=("symmetric", "minimum")),
+        "gamma": Key("float", 0.01, "weight of the number-density part of the mixed PPE source (SPEC eq. 13)", _gamma),
+        "solver": Key("choice", "jacobi_cg", "linear solver of the PPE", choices=("jacobi_cg", "cg")),
+        "tolerance": Key("float", 1e-7, "relative residual tolerance of the PPE solve", _positive),
+        "max_iterations": Key("int", 5000, "iteration cap of the PPE solve", _positive),
+        "clip_negative_pressure": Key("bool", True, "set negative pressures to 0 after the solve"),
+        "collision": Key("bool", True, "MPS collision model (fluid particles closer than collision_distance)"),
+        "collision_distance": Key("float", 0.5, "collision distance, in l0", _fraction),
+        "restitution": Key("float", 0.2, "coefficient of restitution of the collision model", _gamma),
+        "courant_max": Key("float", 0.2, "largest Courant number |V| dt / l0 the neighbour list is built for", _positive),
+        "reorder_interval": Key("int", 20, "steps between reorderings of particles by cell (memory locality); 0: never", _non_negative),
+    },
+    "walls": {
+        "wall_layers": Key("int", 1, "layers of wall particles (pressure solved) (SPEC §5)", _layers),
+        "dummy_layers": Key("int", 2, "layers of dummy particles (number density only) (SPEC §5)", _layers),
+    },
+    "time": {
+        "dt": Key("float", REQUIRED, "time step [s]", _positive),
+        "end_time": Key("float", REQUIRED, "simulated end time [s]", _positive),
+        "output_interval": Key("float", None, "simulated time between particle outputs [s]; default end_time / 20"),
+        "probe_interval": Key("float", None, "simulated time between probe samples [s]; default 10 dt"),
+    },
+    "tank": {
+        "inner_min": Key("vec", REQUIRED, "lower corner of the tank's inside [m]"),
+        "inner_max": Key("vec", REQUIRED, "upper corner of the tank's inside [m]; the top is open"),
+    },
+}
+
+# Arrays of tables: [[fluid]], [[obstacle]], [[pressure_probe]], [[level_gauge]].
+TABLE_SCHEMA: dict[str, dict[str, Key]] = {
+    "fluid": {
+        "min": Key("vec", REQUIRED, "lower corner of a block of fluid at rest [m]"),
+        "max": Key("vec", REQUIRED, "upper corner [m]"),
+    },
+    "obstacle": {
+        "min": Key("vec", REQUIRED, "lower corner of a solid box inside the tank [m]"),
+        "max": Key("vec", REQUIRED, "upper corner [m]"),
+    },
+    "pressure_probe": {
+        "name": Key("str", REQUIRED, "column name in probes.csv"),
+        "position": Key("vec", REQUIRED, "probe point [m]"),
+        "radius": Key("float", 2.1, "averaging radius, in l0 (kernel-weighted mean of fluid and wall pressures)", _positive),
+    },
+    "level_gauge": {
+        "name": Key("str", REQUIRED, "column name in probes.csv"),
+        "position": Key("vec", REQUIRED, "horizontal position: [x] in 2D, [x, y] in 3D [m]"),
+        "radius": Key("float", 1.0, "horizontal search radius, in l0", _positive),
+    },
+}
+REQUIRED_TABLES = ("fluid",)
+
+
+@dataclass
+class Case:
+    """A validated case: ``data`` holds every key with defaults filled in."""
+
+    data: dict
+    path: str = "<case>"
+    overrides: list = field(default_factory=list)
+
+    def __getattr__(self, name):
+        data = self.__dict__.get("data")
+        if data is not None and name in data:
+            return data[name]
+        raise AttributeError(name)
+
+    @property
+    def dim(self) -> int:
+        return self.data["case"]["dimension"]
+
+    @property
+    def l0(self) -> float:
+        return self.data["case"]["spacing"]
+
+    def to_toml(self) -> str:
+        return dumps_toml(self.data)
+
+
+def _err(path, key, reason):
+    return CaseError(f"{path}: [{key}] {reason}")
+
+
+def _coerce(path, dotted, key: Key, value, dim):
+    kind = key.kind
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _err(path, dotted, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise _err(path, dotted, f"must be finite, got {value!r}")
+    elif kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _err(path, dotted, f"must be an integer, got {value!r}")
+    elif kind == "bool":
+        if not isinstance(value, bool):
+            raise _err(path, dotted, f"must be true or false, got {value!r}")
+    elif kind == "str":
+        if not isinstance(value, str):
+            raise _err(path, dotted, f"must be a string, got {value!r}")
+    elif kind == "choice":
+        if value not in key.choices or isinstance(value, bool):
+            raise _err(path, dotted, f"must be one of {', '.join(map(repr, key.choices))}, got {value!r}")
+    elif kind == "vec":
+        if not isinstance(value, list) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
+        ):
+            raise _err(path, dotted, f"must be a list of {dim} numbers, got {value!r}")
+        need = dim - 1 if dotted.startswith("level_gauge") else dim
+        if len(value) != need:
+            raise _err(path, dotted, f"must be a list of {need} numbers (dimension = {dim}), got {value!r}")
+        value = [float(v) for v in value]
+    if key.check is not None and value is not None:
+        why = key.check(value)
+        if why:
+            raise _err(path, dotted, f"{why}, got {value!r}")
+    return value
+
+
+def _fill_section(path, name, given, schema, dim):
+    if not isinstance(given, dict):
+        raise _err(path, name, "must be a table")
+    out = {}
+    for k in given:
+        if k not in schema:
+            known = ", ".join(schema)
+            raise _err(path, f"{name}.{k}", f"unknown key; known keys of [{name}]: {known}")
+    for k, key in schema.items():
+        dotted = f"{name}.{k}"
+        if k in given:
+            out[k] = _coerce(path, dotted, key, given[k], dim)
+        elif key.default is REQUIRED:
+            raise _err(path, dotted, f"is required ({key.doc})")
+        else:
+            out[k] = copy.deepcopy(key.default)
+    return out
+
+
+def validate(raw: dict, path: str = "<case>", overrides=()) -> Case:
+    """Check a parsed case dict against the schema, fill defaults, check geometry. Returns a Case."""
+    if not isinstance(raw, dict):
+        raise CaseError(f"{path}: not a TOML table")
+    for k in raw:
+        if k not in SCHEMA and k not in TABLE_SCHEMA:
+            known = ", ".join(list(SCHEMA) + [f"[[{t}]]" for t in TABLE_SCHEMA])
+            raise _err(path, k, f"unknown section; known sections: {known}")
+    case_sec = raw.get("case")
+    if not isinstance(case_sec, dict) or "dimension" not in case_sec:
+        raise _err(path, "case.dimension", "is required (2 or 3)")
+    dim = _coerce(path, "case.dimension", SCHEMA["case"]["dimension"], case_sec["dimension"], 3)
+    data: dict[str, Any] = {}
+    for name, schema in SCHEMA.items():
+        given = raw.get(name, {})
+        if name == "tank" and name not in raw:
+            raise _err(path, "tank", "section is required (inner_min, inner_max)")
+        data[name] = _fill_section(path, name, given, schema, dim)
+    for name, schema in TABLE_SCHEMA.items():
+        items = raw.get(name, [])
+        if isinstance(items, dict):
+            raise _err(path, name, f"must be an array of tables: write [[{name}]], not [{name}]")
+        if not isinstance(items, list):
+            raise _err(path, name, f"must be an array of tables [[{name}]]")
+        data[name] = [_fill_section(path, f"{name}[{i}]", it, schema, dim) for i, it in enumerate(items)]
+        if name in REQUIRED_TABLES and not items:
+            raise _err(path, name, f"at least one [[{name}]] block is required")
+    _derived_defaults(data, dim)
+    case = Case(data=data, path=str(path), overrides=list(overrides))
+    _check_consistency(case)
+    return case
+
+
+def _derived_defaults(data, dim):
+    phys, meth, tim = data["physics"], data["method"], data["time"]
+    if phys["gravity"] is None:
+        phys["gravity"] = [0.0, -9.81] if dim == 2 else [0.0, 0.0, -9.81]
+    if meth["re_laplacian"] is None:
+        meth["re_laplacian"] = 3.1 if dim == 2 else 2.1
+    if tim["output_interval"] is None:
+        tim["output_interval"] = tim["end_time"] / 20.0
+    if tim["probe_interval"] is None:
+        tim["probe_interval"] = 10.0 * tim["dt"]
+
+
+def _check_consistency(case: Case):
+    d, p, dim, l0 = case.data, case.path, case.dim, case.l0
+    why = _ratio_radius(d["method"]["re_laplacian"])
+    if why:
+        raise _err(p, "method.re_laplacian", f"{why}, got {d['method']['re_laplacian']!r}")
+    if d["method"]["surface_low"] >= d["method"]["surface_high"]:
+        raise _err(p, "method.surface_low", "must be below method.surface_high")
+    for k in ("output_interval", "probe_interval"):
+        if d["time"][k] <= 0:
+            raise _err(p, f"time.{k}", f"must be > 0, got {d['time'][k]!r}")
+    if d["time"]["dt"] > d["time"]["end_time"]:
+        raise _err(p, "time.dt", "is larger than time.end_time")
+    g = d["physics"]["gravity"]
+    if len(g) != dim:
+        raise _err(p, "physics.gravity", f"must have {dim} components")
+    lo, hi = d["tank"]["inner_min"], d["tank"]["inner_max"]
+    for a in range(dim):
+        if hi[a] - lo[a] < 2 * l0:
+            raise _err(p, "tank.inner_max", f"the tank must be at least 2 l0 wide along axis {a}")
+    gmag = math.sqrt(sum(x * x for x in g))
+    for i, blk in enumerate(d["fluid"]):
+        for a in range(dim):
+            if blk["max"][a] <= blk["min"][a]:
+                raise _err(p, f"fluid[{i}].max", f"must exceed fluid[{i}].min along axis {a}")
+            if blk["min"][a] < lo[a] - 1e-9 * l0 or blk["max"][a] > hi[a] + 1e-9 * l0:
+                raise _err(p, f"fluid[{i}]", "lies (partly) outside the tank's inside; move it inside tank.inner_min..inner_max")
+        for j, ob in enumerate(d["obstacle"]):
+            if all(blk["min"][a] < ob["max"][a] - 0.5 * l0 and ob["min"][a] + 0.5 * l0 < blk["max"][a] for a in range(dim)):
+                raise _err(p, f"fluid[{i}]", f"overlaps obstacle[{j}]; fluid may not fill a solid")
+    for j, ob in enumerate(d["obstacle"]):
+        for a in range(dim):
+            if ob["max"][a] <= ob["min"][a]:
+                raise _err(p, f"obstacle[{j}].max", f"must exceed obstacle[{j}].min along axis {a}")
+    # Courant check: the fastest free fall over the tank height must stay under courant_max.
+    height = hi[dim - 1] - lo[dim - 1]
+    vmax = math.sqrt(2.0 * gmag * height) if gmag > 0 else 0.0
+    dt, cmax = d["time"]["dt"], d["method"]["courant_max"]
+    if vmax * dt / l0 > 5.0 * cmax:
+        dt_ok = cmax * l0 / max(vmax, 1e-30)
+        raise _err(p, "time.dt", f"dt = {dt:g} s is far above the Courant limit (|V| up to {vmax:.3g} m/s needs dt <= {dt_ok:.3g} s for Courant {cmax})")
+    for i, pr in enumerate(d["pressure_probe"]):
+        pos = pr["position"]
+        for a in range(dim):
+            margin = (d["walls"]["wall_layers"] + d["walls"]["dummy_layers"]) * l0
+            if pos[a] < lo[a] - margin or pos[a] > hi[a] + margin:
+                raise _err(p, f"pressure_probe[{i}].position", "lies outside the domain (tank and its walls)")
+    for i, gg in enumerate(d["level_gauge"]):
+        pos = gg["position"]
+        for a in range(min(len(pos), dim - 1)):
+            if pos[a] < lo[a] or pos[a] > hi[a]:
+                raise _err(p, f"level_gauge[{i}].position", "lies outside the tank's inside")
+    names = [x["name"] for x in d["pressure_probe"]] + [x["name"] for x in d["level_gauge"]]
+    if len(set(names)) != len(names):
+        raise _err(p, "pressure_probe.name", "probe and gauge names must be unique")
+
+
+def parse_value(text: str):
+    """Parse an override value as TOML (numbers, booleans, lists, quoted strings); else a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_override(raw: dict, assignment: str, path="--set"):
+    """Apply ``section.key=value`` (or ``table.N.key=value``) to a raw case dict, in place."""
+    if "=" not in assignment:
+        raise CaseError(f"{path}: '{assignment}' must look like section.key=value")
+    dotted, text = assignment.split("=", 1)
+    parts = dotted.strip().split(".")
+    if len(parts) < 2:
+        raise CaseError(f"{path}: [{dotted}] must name a section and a key, e.g. method.gamma=0.02")
+    node = raw
+    for part in parts[:-1]:
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise CaseError(f"{path}: [{dotted}] index {part} is not an existing entry")
+            node = node[int(part)]
+        else:
+            node = node.setdefault(part, {})
+    node[parts[-1]] = parse_value(text.strip())
+
+
+def load_raw(path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise CaseError(f"{path}: no such case file")
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise CaseError(f"{path}: [toml] syntax error: {e}") from None
+    except UnicodeDecodeError:
+        raise CaseError(f"{path}: [toml] not a UTF-8 text file") from None
+
+
+def load_case(path, overrides=(), spacing: float | None = None) -> Case:
+    """Read, override and validate a case file.
+
+    ``spacing`` changes l0 and scales dt by the same factor (dt ∝ l0 keeps the Courant number
+    |V| dt / l0 of the original case); radii are in units of l0 and follow.
+    """
+    raw = load_raw(path)
+    for ov in overrides:
+        apply_override(raw, ov, path=f"{path} (--set {ov})")
+    if spacing is not None:
+        if spacing <= 0:
+            raise CaseError(f"{path}: [--spacing] must be > 0, got {spacing}")
+        old = raw.get("case", {}).get("spacing")
+        if isinstance(old, (int, float)) and old > 0 and isinstance(raw.get("time", {}).get("dt"), (int, float)):
+            raw["time"]["dt"] = raw["time"]["dt"] * spacing / old
+        raw.setdefault("case", {})["spacing"] = spacing
+    return validate(raw, path=str(path), overrides=list(overrides))
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(type(v))
+
+
+def dumps_toml(data: dict) -> str:
+    """Write a case dict (sections and arrays of tables of scalars/lists) as TOML."""
+    lines = []
+    for name, sec in data.items():
+        if isinstance(sec, dict):
+            lines.append(f"[{name}]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in sec.items() if v is not None]
+            lines.append("")
+    for name, sec in data.items():
+        if isinstance(sec, list):
+            for item in sec:
+                lines.append(f"[[{name}]]")
+                lines += [f"{k} = {_toml_value(v)}" for k, v in item.items() if v is not None]
+                lines.append("")
+    return "\n".join(lines)
+
+
+def describe_schema() -> str:
+    """Markdown table of every key and its default (used for docs/case-format.md)."""
+    rows = ["| key | default | meaning |", "|---|---|---|"]
+    for name, schema in list(SCHEMA.items()) + [(f"[{t}]", s) for t, s in TABLE_SCHEMA.items()]:
+        for k, key in schema.items():
+            default = "required" if key.default is REQUIRED else ("derived" if key.default is None else repr(key.default))
+            rows.append(f"| `{name}.{k}` | {default} | {key.doc} |")
+    return "\n".join(rows)

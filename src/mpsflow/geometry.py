@@ -1,0 +1,106 @@
+"""Geometry: fluid, wall and dummy particles on the lattice of a case (SPEC §5).
+
+Every particle sits on one lattice, x = inner_min + (i + 1/2) l0 with integer i. A boolean grid
+marks the open space (the tank's inside minus obstacles); solid lattice points get their layer
+depth from the open space by a Chebyshev distance (a 3×3(×3) dilation per layer, so corners are
+filled): depth 1..wall_layers are wall particles, the next dummy_layers are dummy particles,
+deeper solid points are dropped. Fluid particles are the open points inside a fluid block. The
+top of the tank is open: the grid ends at its rim.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from .config import Case, CaseError
+from .particles import DUMMY, FLUID, WALL, ParticleSet
+
+
+@dataclass(frozen=True)
+class Domain:
+    """The box particles may move in; particles leaving it are taken out of the computation."""
+
+    lo: np.ndarray  # (3,)
+    hi: np.ndarray  # (3,)
+
+
+@dataclass
+class Lattice:
+    origin: np.ndarray  # (dim,) position of lattice index 0 (a point centre)
+    shape: tuple
+    l0: float
+
+    def centres(self, axis: int) -> np.ndarray:
+        return self.origin[axis] + self.l0 * np.arange(self.shape[axis])
+
+
+def _inside(lat: Lattice, lo, hi) -> np.ndarray:
+    """Boolean grid: lattice points whose centre lies strictly inside the box [lo, hi]."""
+    dim = len(lat.shape)
+    eps = 1e-6 * lat.l0
+    masks = [(lat.centres(a) > lo[a] + eps) & (lat.centres(a) < hi[a] - eps) for a in range(dim)]
+    out = masks[0]
+    for a in range(1, dim):
+        out = np.expand_dims(out, -1) & masks[a].reshape((1,) * a + (-1,))
+    return out
+
+
+def classify_solid(open_mask: np.ndarray, wall_layers: int, dummy_layers: int) -> np.ndarray:
+    """Layer depth of every point: 0 open or too deep, k >= 1 the k-th solid layer."""
+    struct = np.ones((3,) * open_mask.ndim, dtype=bool)
+    depth = np.zeros(open_mask.shape, dtype=np.int8)
+    reached = open_mask.copy()
+    for k in range(1, wall_layers + dummy_layers + 1):
+        grown = ndimage.binary_dilation(reached, structure=struct)
+        depth[grown & ~reached] = k
+        reached = grown
+    return depth
+
+
+def build_tank(case: Case) -> tuple[ParticleSet, Domain]:
+    """Particles of a case: an open-top tank (inner box), obstacles and fluid blocks."""
+    dim, l0 = case.dim, case.l0
+    lo = np.array(case.tank["inner_min"], dtype=float)
+    hi = np.array(case.tank["inner_max"], dtype=float)
+    layers = case.walls["wall_layers"] + case.walls["dummy_layers"]
+    ncell = np.rint((hi - lo) / l0).astype(int)
+    origin = lo + (0.5 - layers) * l0
+    shape = [int(n + 2 * layers) for n in ncell]
+    shape[dim - 1] = int(ncell[dim - 1] + layers)  # open top: no layers above the rim
+    lat = Lattice(origin=origin, shape=tuple(shape), l0=l0)
+    npts = int(np.prod(shape))
+    if npts > 400_000_000:
+        raise CaseError(f"{case.path}: [case.spacing] l0 = {l0:g} m gives a lattice of {npts:,} points; "
+                        "that is beyond this machine's memory, use a coarser spacing")
+    open_mask = _inside(lat, lo, hi)
+    for ob in case.obstacle:
+        open_mask &= ~_inside(lat, np.array(ob["min"]), np.array(ob["max"]))
+    depth = classify_solid(open_mask, case.walls["wall_layers"], case.walls["dummy_layers"])
+    fluid = np.zeros_like(open_mask)
+    for blk in case.fluid:
+        fluid |= _inside(lat, np.array(blk["min"]), np.array(blk["max"]))
+    fluid &= open_mask
+    if not fluid.any():
+        raise CaseError(f"{case.path}: [fluid] the fluid blocks contain no particle at spacing {l0:g} m; "
+                        "make them larger than l0 or refine case.spacing")
+    ptype = np.full(open_mask.shape, 255, dtype=np.uint8)
+    ptype[fluid] = FLUID
+    ptype[(depth >= 1) & (depth <= case.walls["wall_layers"])] = WALL
+    ptype[depth > case.walls["wall_layers"]] = DUMMY
+    keep = ptype != 255
+    idx = np.nonzero(keep)
+    pos = np.zeros((3, len(idx[0])))
+    for a in range(dim):
+        pos[a] = lat.origin[a] + l0 * idx[a]
+    particles = ParticleSet.from_points(pos, ptype[keep])
+    dlo = np.zeros(3)
+    dhi = np.zeros(3)
+    dlo[:dim] = lat.origin - l0
+    dhi[:dim] = lat.origin + l0 * (np.array(shape) - 1) + l0
+    dhi[dim - 1] += hi[dim - 1] - lo[dim - 1]  # room for splashes above the rim
+    if dim == 2:
+        dlo[2], dhi[2] = -l0, l0
+    return particles, Domain(lo=dlo, hi=dhi)

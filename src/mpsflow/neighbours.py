@@ -1,0 +1,103 @@
+"""Neighbour search: a cell-linked list by counting sort, then one padded neighbour list per step.
+
+Once per step, at the positions r^n, particles are binned into cubic cells of width w >= the
+search radius r_s = re_max + skin, and every particle collects the indices of all particles
+within r_s (compressed rows: ``nbr_start``/``nbr``, unsigned). The skin (2 courant_max l0) covers
+the relative motion of two particles during the step, so that every operator of the step, at
+r^n or at r*, finds all its neighbours within its own radius in this one list; the time step
+checks the real displacement and rebuilds if it ever exceeds the skin.
+
+The per-particle functions are ``register_jitable``: the CPU backend calls them from ``prange``
+loops, the CUDA backend from ``cuda.jit`` kernels (one source, two devices).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba.extending import register_jitable
+
+from .particles import GHOST
+
+
+@dataclass(frozen=True)
+class CellGrid:
+    """Cells of width ``width`` covering the domain box, starting at ``origin``."""
+
+    origin: tuple  # 3 floats
+    width: float
+    shape: tuple  # (nx, ny, nz)
+
+    @classmethod
+    def cover(cls, lo, hi, width):
+        shape = tuple(max(1, int(math.ceil((hi[a] - lo[a]) / width)) + 1) for a in range(3))
+        return cls(origin=tuple(float(x) for x in lo), width=float(width), shape=shape)
+
+    @property
+    def ncells(self) -> int:
+        return self.shape[0] * self.shape[1] * self.shape[2]
+
+
+@register_jitable
+def cell_of(x, y, z, ox, oy, oz, inv_w, nx, ny, nz):
+    """Linear cell index of a point; points outside the grid go to the extra cell nx*ny*nz."""
+    cx = int(math.floor((x - ox) * inv_w))
+    cy = int(math.floor((y - oy) * inv_w))
+    cz = int(math.floor((z - oz) * inv_w))
+    if cx < 0 or cy < 0 or cz < 0 or cx >= nx or cy >= ny or cz >= nz:
+        return nx * ny * nz
+    return (cz * ny + cy) * nx + cx
+
+
+@register_jitable
+def particle_cell(i, pos, ptype, ox, oy, oz, inv_w, nx, ny, nz):
+    """Cell of particle i; lost (GHOST) particles go to the extra cell and are never neighbours."""
+    if ptype[i] == GHOST:
+        return nx * ny * nz
+    return cell_of(pos[0, i], pos[1, i], pos[2, i], ox, oy, oz, inv_w, nx, ny, nz)
+
+
+@register_jitable
+def scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz,
+                    r2max, out, out_start):
+    """Count (out_start < 0) or write (into ``out`` from ``out_start``) the neighbours of i.
+
+    Neighbours are the particles j != i within sqrt(r2max), visited cell by cell in a fixed
+    order, so the list is deterministic. Returns the count.
+    """
+    count = 0
+    if ptype[i] == GHOST:
+        return 0
+    xi = pos[0, i]
+    yi = pos[1, i]
+    zi = pos[2, i]
+    cx = int(math.floor((xi - ox) * inv_w))
+    cy = int(math.floor((yi - oy) * inv_w))
+    cz = int(math.floor((zi - oz) * inv_w))
+    for dz in range(-1, 2):
+        iz = cz + dz
+        if iz < 0 or iz >= nz:
+            continue
+        for dy in range(-1, 2):
+            iy = cy + dy
+            if iy < 0 or iy >= ny:
+                continue
+            for dx in range(-1, 2):
+                ix = cx + dx
+                if ix < 0 or ix >= nx:
+                    continue
+                c = (iz * ny + iy) * nx + ix
+                for k in range(cell_start[c], cell_start[c + 1]):
+                    j = sorted_idx[k]
+                    if j == i:
+                        continue
+                    rx = pos[0, j] - xi
+                    ry = pos[1, j] - yi
+                    rz = pos[2, j] - zi
+                    if rx * rx + ry * ry + rz * rz < r2max:
+                        if out_start >= 0:
+                            out[out_start + count] = j
+                        count += 1
+    return count

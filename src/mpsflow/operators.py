@@ -1,0 +1,267 @@
+"""MPS particle interaction models, per particle (SPEC §2–§4).
+
+Each function computes one particle's value from flat arrays and its row of the neighbour list
+(``nbr_start``/``nbr``, see :mod:`mpsflow.neighbours`). They are ``register_jitable``: the CPU
+backend runs them in Numba ``prange`` loops, the CUDA backend in ``cuda.jit`` kernels. They use
+only ``math`` and scalar arithmetic, so the same source compiles for both targets.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba.extending import register_jitable
+
+from .particles import DUMMY, FLUID, GHOST, WALL
+
+INNER, SURFACE, EXCLUDED = 0, 1, 2
+"""Boundary condition of a particle in the PPE: unknown, Dirichlet P = 0, not in the PPE."""
+
+
+@register_jitable
+def weight(r, re):
+    """SPEC eq. (3): the modified kernel of Zhang & Wan, W = re / (0.85 r + 0.15 re) - 1."""
+    if r >= re:
+        return 0.0
+    return re / (0.85 * r + 0.15 * re) - 1.0
+
+
+@register_jitable
+def viscosity_gravity(i, pos, vel, ptype, nbr_start, nbr, re_lap, lap_coef, nu, dt, gx, gy, gz):
+    """SPEC eq. (11): V* = V + dt (nu <lap V> + g) for a fluid particle; walls stay at rest.
+
+    ``lap_coef`` = 2D / (n0 λ) of the Laplacian (SPEC eq. 6); walls and dummies count as V = 0
+    neighbours (no slip).
+    """
+    if ptype[i] != FLUID:
+        return 0.0, 0.0, 0.0
+    xi = pos[0, i]
+    yi = pos[1, i]
+    zi = pos[2, i]
+    ui = vel[0, i]
+    vi = vel[1, i]
+    wi = vel[2, i]
+    lx = 0.0
+    ly = 0.0
+    lz = 0.0
+    for k in range(nbr_start[i], nbr_start[i + 1]):
+        j = nbr[k]
+        rx = pos[0, j] - xi
+        ry = pos[1, j] - yi
+        rz = pos[2, j] - zi
+        w = weight(math.sqrt(rx * rx + ry * ry + rz * rz), re_lap)
+        if w > 0.0:
+            lx += (vel[0, j] - ui) * w
+            ly += (vel[1, j] - vi) * w
+            lz += (vel[2, j] - wi) * w
+    c = nu * lap_coef
+    return ui + dt * (c * lx + gx), vi + dt * (c * ly + gy), wi + dt * (c * lz + gz)
+
+
+@register_jitable
+def collision(i, pos, vel, ptype, nbr_start, nbr, dist, restitution):
+    """Collision model (MPS-Basic): fluid particles closer than ``dist`` that approach each other
+    exchange momentum with a coefficient of restitution. Equal masses; walls do not move.
+    Reads ``vel`` of all particles (Jacobi form, so the result does not depend on order).
+    """
+    ui = vel[0, i]
+    vi = vel[1, i]
+    wi = vel[2, i]
+    if ptype[i] != FLUID:
+        return ui, vi, wi
+    xi = pos[0, i]
+    yi = pos[1, i]
+    zi = pos[2, i]
+    du = 0.0
+    dv = 0.0
+    dw = 0.0
+    d2 = dist * dist
+    for k in range(nbr_start[i], nbr_start[i + 1]):
+        j = nbr[k]
+        if ptype[j] == GHOST:
+            continue
+        rx = pos[0, j] - xi
+        ry = pos[1, j] - yi
+        rz = pos[2, j] - zi
+        r2 = rx * rx + ry * ry + rz * rz
+        if r2 < d2 and r2 > 0.0:
+            r = math.sqrt(r2)
+            approach = ((ui - vel[0, j]) * rx + (vi - vel[1, j]) * ry + (wi - vel[2, j]) * rz) / r
+            if approach > 0.0:
+                f = 0.5 * (1.0 + restitution) * approach / r
+                du -= f * rx
+                dv -= f * ry
+                dw -= f * rz
+    return ui + du, vi + dv, wi + dw
+
+
+@register_jitable
+def number_density_and_asymmetry(i, pos, ptype, nbr_start, nbr, re):
+    """SPEC eq. (4) n_i = Σ W, and the un-normalised asymmetry vector of eq. (9) Σ (r_i - r_j)/r W.
+
+    All particle types count; lost particles do not.
+    """
+    xi = pos[0, i]
+    yi = pos[1, i]
+    zi = pos[2, i]
+    n = 0.0
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    for k in range(nbr_start[i], nbr_start[i + 1]):
+        j = nbr[k]
+        if ptype[j] == GHOST:
+            continue
+        rx = xi - pos[0, j]
+        ry = yi - pos[1, j]
+        rz = zi - pos[2, j]
+        r = math.sqrt(rx * rx + ry * ry + rz * rz)
+        w = weight(r, re)
+        if w > 0.0:
+            n += w
+            fx += rx / r * w
+            fy += ry / r * w
+            fz += rz / r * w
+    return n, fx, fy, fz
+
+
+@register_jitable
+def boundary_condition(ptype_i, n, fx, fy, fz, n0, d_over_n0, low, high, alpha_f0):
+    """SPEC eqs. (8)–(10): the improved free-surface test of Zhang & Wan.
+
+    n <= low n0: surface; n >= high n0: inner; between, surface when |F| > alpha |F0|, with
+    F = (D / n0) Σ (r_i - r_j)/r W. Dummies and lost particles are not in the PPE.
+    """
+    if ptype_i != FLUID and ptype_i != WALL:
+        return EXCLUDED
+    if n <= low * n0:
+        return SURFACE
+    if n >= high * n0:
+        return INNER
+    fmag = d_over_n0 * math.sqrt(fx * fx + fy * fy + fz * fz)
+    if fmag > alpha_f0:
+        return SURFACE
+    return INNER
+
+
+@register_jitable
+def ppe_source(i, pos, vel, ptype, bc, ndens, nbr_start, nbr, re, d_over_n0, n0, gamma, rho, dt):
+    """Right-hand side b_i of A P = b with A = -<lap> (SPEC eq. 13, mixed source):
+
+    b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
+    <div V>_i = (D/n0) Σ (V_j - V_i)·(r_j - r_i) / |r_j - r_i|² W. Zero for non-inner particles.
+    """
+    if bc[i] != INNER:
+        return 0.0
+    xi = pos[0, i]
+    yi = pos[1, i]
+    zi = pos[2, i]
+    ui = vel[0, i]
+    vi = vel[1, i]
+    wi = vel[2, i]
+    div = 0.0
+    for k in range(nbr_start[i], nbr_start[i + 1]):
+        j = nbr[k]
+        if ptype[j] == GHOST:
+            continue
+        rx = pos[0, j] - xi
+        ry = pos[1, j] - yi
+        rz = pos[2, j] - zi
+        r2 = rx * rx + ry * ry + rz * rz
+        w = weight(math.sqrt(r2), re)
+        if w > 0.0:
+            div += ((vel[0, j] - ui) * rx + (vel[1, j] - vi) * ry + (vel[2, j] - wi) * rz) / r2 * w
+    div *= d_over_n0
+    return -(1.0 - gamma) * rho / dt * div + gamma * rho / (dt * dt) * (ndens[i] - n0) / n0
+
+
+@register_jitable
+def ppe_row(i, pos, ptype, bc, nbr_start, nbr, re_lap, lap_coef, col, val):
+    """Row i of A = -<lap> (SPEC eq. 6) for an inner particle, written at nbr_start[i] onwards.
+
+    A_ii = c Σ_j W_ij over fluid and wall neighbours, A_ij = -c W_ij for inner j (surface
+    neighbours have P = 0 and drop out), c = 2D/(n0 λ). Returns (off-diagonal count, A_ii).
+    Non-inner rows are the identity (count 0, diagonal 1).
+    """
+    if bc[i] != INNER:
+        return 0, 1.0
+    xi = pos[0, i]
+    yi = pos[1, i]
+    zi = pos[2, i]
+    start = nbr_start[i]
+    count = 0
+    diag = 0.0
+    for k in range(start, nbr_start[i + 1]):
+        j = nbr[k]
+        if bc[j] == EXCLUDED:
+            continue
+        rx = pos[0, j] - xi
+        ry = pos[1, j] - yi
+        rz = pos[2, j] - zi
+        w = weight(math.sqrt(rx * rx + ry * ry + rz * rz), re_lap)
+        if w > 0.0:
+            a = lap_coef * w
+            diag += a
+            if bc[j] == INNER:
+                col[start + count] = j
+                val[start + count] = -a
+                count += 1
+    if diag == 0.0:
+        return 0, 1.0
+    return count, diag
+
+
+@register_jitable
+def row_times(i, row_start, row_len, col, val, diag, x):
+    """(A x)_i for the PPE matrix stored as diagonal + padded rows."""
+    s = diag[i] * x[i]
+    start = row_start[i]
+    for k in range(start, start + row_len[i]):
+        s += val[k] * x[col[k]]
+    return s
+
+
+@register_jitable
+def pressure_gradient(i, pos, pressure, ptype, nbr_start, nbr, re, d_over_n0, form):
+    """SPEC eq. (5): <grad P>_i = (D/n0) Σ (P_j + P_i) (r_j - r_i) / |r_j - r_i|² W.
+
+    Dummy particles carry no pressure of their own: they enter with P_j = P_i (zero normal
+    gradient), so that a complete neighbourhood cancels the P_i part as on the lattice.
+    """
+    if ptype[i] != FLUID:
+        return 0.0, 0.0, 0.0
+    xi = pos[0, i]
+    yi = pos[1, i]
+    zi = pos[2, i]
+    pi = pressure[i]
+    if form == 1:  # Koshizuka & Oka: P_j - min P over the neighbourhood
+        pmin = pi
+        for k in range(nbr_start[i], nbr_start[i + 1]):
+            j = nbr[k]
+            if ptype[j] == FLUID or ptype[j] == WALL:
+                rx = pos[0, j] - xi
+                ry = pos[1, j] - yi
+                rz = pos[2, j] - zi
+                if rx * rx + ry * ry + rz * rz < re * re and pressure[j] < pmin:
+                    pmin = pressure[j]
+        pi = -pmin
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    for k in range(nbr_start[i], nbr_start[i + 1]):
+        j = nbr[k]
+        t = ptype[j]
+        if t == GHOST:
+            continue
+        rx = pos[0, j] - xi
+        ry = pos[1, j] - yi
+        rz = pos[2, j] - zi
+        r2 = rx * rx + ry * ry + rz * rz
+        w = weight(math.sqrt(r2), re)
+        if w > 0.0:
+            pj = (pi if form == 0 else -pi) if t == DUMMY else pressure[j]
+            f = (pj + pi) / r2 * w
+            gx += f * rx
+            gy += f * ry
+            gz += f * rz
+    return d_over_n0 * gx, d_over_n0 * gy, d_over_n0 * gz

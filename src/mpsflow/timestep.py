@@ -1,0 +1,191 @@
+"""The semi-implicit MPS time step (SPEC §4) as a short list of named physical stages.
+
+    step():
+        build_neighbours()                  one cell list + neighbour list per step, at r^n
+        viscosity_and_gravity()             V* = V^n + dt (nu lap V + g)          eq. (11)
+        predict_positions()                 r* = r^n + dt V*   (+ collisions)     eq. (12)
+        number_density_and_free_surface()   n*, surface test                      eq. (4), (8)-(10)
+        solve_pressure()                    PPE with the mixed source             eq. (13)
+        correct_velocity_and_position()     V^{n+1}, r^{n+1}                      eq. (14), (15)
+        remove_escaped_particles()          leave the domain -> out of the computation
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import Case
+from .geometry import Domain
+from .neighbours import CellGrid
+from .particles import LatticeConstants, ParticleSet, lattice_constants
+
+STAGES = ("neighbours", "viscosity", "predict", "number_density", "ppe_assemble", "ppe_solve",
+          "correct", "escape")
+
+
+@dataclass
+class StepStats:
+    """What one step reports (also the last step's values in ``Simulation.last``)."""
+
+    step: int = 0
+    time: float = 0.0
+    ppe_iterations: int = 0
+    ppe_residual: float = 0.0
+    max_speed: float = 0.0
+    courant: float = 0.0
+    surface_particles: int = 0
+    lost_particles: int = 0
+    neighbour_rebuilds: int = 0
+
+
+@dataclass
+class Parameters:
+    """Numbers the kernels need, derived once from a case."""
+
+    dim: int
+    l0: float
+    dt: float
+    rho: float
+    nu: float
+    gravity: tuple
+    re_n: float  # [m]
+    re_lap: float  # [m]
+    consts: LatticeConstants
+    gamma: float
+    low: float
+    high: float
+    alpha_f0: float
+    tol: float
+    max_iter: int
+    precondition: bool
+    clip: bool
+    collision: bool
+    collision_dist: float  # [m]
+    restitution: float
+    courant_max: float
+    reorder_interval: int
+    gradient_form: int  # 0: (P_j + P_i) SPEC eq. 5; 1: (P_j - P_min)
+
+    @property
+    def d_over_n0(self) -> float:
+        return self.dim / self.consts.n0
+
+    @property
+    def lap_coef(self) -> float:
+        return 2.0 * self.dim / (self.consts.n0_lap * self.consts.lam)
+
+    @property
+    def skin(self) -> float:
+        return 2.0 * self.courant_max * self.l0
+
+    @property
+    def search_radius(self) -> float:
+        return max(self.re_n, self.re_lap) + self.skin
+
+    @classmethod
+    def from_case(cls, case: Case) -> "Parameters":
+        dim, l0, m = case.dim, case.l0, case.method
+        re_n, re_lap = m["re_number_density"] * l0, m["re_laplacian"] * l0
+        consts = lattice_constants(dim, l0, re_n, re_lap)
+        g = list(case.physics["gravity"]) + [0.0] * (3 - dim)
+        return cls(
+            dim=dim, l0=l0, dt=case.time["dt"], rho=case.physics["density"],
+            nu=case.physics["viscosity"], gravity=tuple(g), re_n=re_n, re_lap=re_lap, consts=consts,
+            gamma=m["gamma"], low=m["surface_low"], high=m["surface_high"],
+            alpha_f0=m["surface_alpha"] * consts.f0, tol=m["tolerance"], max_iter=m["max_iterations"],
+            precondition=m["solver"] == "jacobi_cg", clip=m["clip_negative_pressure"],
+            collision=m["collision"], collision_dist=m["collision_distance"] * l0,
+            restitution=m["restitution"], courant_max=m["courant_max"],
+            reorder_interval=m["reorder_interval"],
+            gradient_form=0 if m["pressure_gradient"] == "symmetric" else 1,
+        )
+
+
+@dataclass
+class Simulation:
+    """A run in memory: particles, parameters, the backend and per-step statistics."""
+
+    case: Case
+    particles: ParticleSet
+    domain: Domain
+    backend: object = None
+    params: Parameters = None
+    step_count: int = 0
+    time: float = 0.0
+    last: StepStats = field(default_factory=StepStats)
+    stage_seconds: dict = field(default_factory=lambda: {s: 0.0 for s in STAGES})
+
+    def __post_init__(self):
+        if self.params is None:
+            self.params = Parameters.from_case(self.case)
+        if self.backend is None:
+            from .backends import make_backend
+
+            self.backend = make_backend("cpu")
+        self.grid = CellGrid.cover(self.domain.lo, self.domain.hi, self.params.search_radius)
+        self.state = self.backend.upload(self.particles, self.params, self.grid, self.domain)
+
+    # ------------------------------------------------------------------ the step
+    def step(self) -> StepStats:
+        """Advance one time step dt; returns its statistics."""
+        st = StepStats(step=self.step_count + 1, time=(self.step_count + 1) * self.params.dt)
+        self._timed("neighbours", self.build_neighbours)
+        self._timed("viscosity", self.viscosity_and_gravity)
+        self._timed("predict", self.predict_positions, st)
+        self._timed("number_density", self.number_density_and_free_surface)
+        self._timed("ppe_assemble", self.assemble_pressure_equation)
+        self._timed("ppe_solve", self.solve_pressure, st)
+        self._timed("correct", self.correct_velocity_and_position, st)
+        self._timed("escape", self.remove_escaped_particles, st)
+        self.step_count += 1
+        self.time = st.time
+        self.last = st
+        return st
+
+    def build_neighbours(self):
+        """One cell list and padded neighbour list per step, at r^n; periodic reordering by cell."""
+        p = self.params
+        reorder = p.reorder_interval > 0 and self.step_count % p.reorder_interval == 0
+        self.backend.build_neighbours(self.state, reorder=reorder)
+
+    def viscosity_and_gravity(self):
+        self.backend.viscosity_and_gravity(self.state)
+
+    def predict_positions(self, st: StepStats):
+        moved = self.backend.predict_positions(self.state)
+        if 2.0 * moved > self.params.skin:  # a particle outran the neighbour list's skin
+            self.backend.build_neighbours(self.state, reorder=False, at_star=True)
+            st.neighbour_rebuilds += 1
+
+    def number_density_and_free_surface(self):
+        self.backend.number_density_and_free_surface(self.state)
+
+    def assemble_pressure_equation(self):
+        self.backend.assemble_pressure_equation(self.state)
+
+    def solve_pressure(self, st: StepStats):
+        st.ppe_iterations, st.ppe_residual = self.backend.solve_pressure(self.state)
+
+    def correct_velocity_and_position(self, st: StepStats):
+        st.max_speed, st.surface_particles = self.backend.correct_velocity_and_position(self.state)
+        st.courant = st.max_speed * self.params.dt / self.params.l0
+
+    def remove_escaped_particles(self, st: StepStats):
+        st.lost_particles = self.backend.remove_escaped_particles(self.state)
+
+    # ------------------------------------------------------------------ helpers
+    def _timed(self, name, fn, *args):
+        t0 = time.perf_counter()
+        fn(*args)
+        self.stage_seconds[name] += time.perf_counter() - t0
+
+    def fetch(self) -> ParticleSet:
+        """The particles on the host (a copy for the CUDA backend, the live arrays on the CPU)."""
+        return self.backend.download(self.state)
+
+    def initialise_pressure(self):
+        """Number density, surface flags and a PPE solve at t = 0 so output 0 has a pressure."""
+        self.backend.initial_state(self.state)

@@ -1,0 +1,189 @@
+"""Operators on analytic fields in the interior of a lattice (SPEC eqs. 3–10, 13)."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from mpsflow import backend_cpu as k
+from mpsflow.config import validate
+from mpsflow.operators import INNER, SURFACE
+from mpsflow.particles import FLUID, kernel_weight, lattice_constants
+from mpsflow.run import make_simulation
+
+
+def test_kernel_values():
+    re = 2.1
+    assert kernel_weight(0.0, re) == pytest.approx(re / (0.15 * re) - 1.0)
+    assert kernel_weight(1.0, re) == pytest.approx(2.1 / 1.165 - 1.0)
+    assert kernel_weight(2.1, re) == 0.0 and kernel_weight(3.0, re) == 0.0
+    # continuous at re
+    assert kernel_weight(2.1 - 1e-9, re) == pytest.approx(0.0, abs=1e-8)
+
+
+def test_lattice_constants_3d_match_reference():
+    # PERFORMANCE-NOTES: re = 2.1 l0, 3D cubic lattice: n0 = 11.079, lambda = 1.7374 l0^2
+    c = lattice_constants(3, 1.0, 2.1, 2.1)
+    assert c.n0 == pytest.approx(11.079, abs=1e-3)
+    assert c.lam == pytest.approx(1.7374, abs=1e-4)
+    assert c.f0 > 0
+
+
+def test_lattice_constants_2d_by_hand():
+    w1, w2, w4 = (kernel_weight(r, 2.1) for r in (1.0, np.sqrt(2.0), 2.0))
+    c = lattice_constants(2, 0.01, 0.021, 0.021)
+    assert c.n0 == pytest.approx(4 * (w1 + w2 + w4))
+    lam = (4 * w1 * 1 + 4 * w2 * 2 + 4 * w4 * 4) / (4 * (w1 + w2 + w4)) * 1e-4
+    assert c.lam == pytest.approx(lam)
+
+
+def _block_case(dim, jitter=0.0):
+    up = [0.0] * dim
+    raw = {
+        "case": {"dimension": dim, "spacing": 0.01},
+        "time": {"dt": 0.001, "end_time": 0.01},
+        "tank": {"inner_min": [0.0] * dim, "inner_max": [0.3] * (dim - 1) + [0.3]},
+        "fluid": [{"min": [0.0] * dim, "max": [0.3] * (dim - 1) + [0.2]}] if dim == 2 else
+                 [{"min": [0.0] * dim, "max": [0.12, 0.12, 0.12]}],
+    }
+    if dim == 3:
+        raw["tank"]["inner_max"] = [0.12, 0.12, 0.2]
+    del up
+    return validate(raw)
+
+
+def _interior(sim, margin):
+    p = sim.particles
+    lo = np.array(sim.case.tank["inner_min"] + [0.0] * (3 - sim.case.dim))
+    fmax = np.array(sim.case.fluid[0]["max"] + [0.0] * (3 - sim.case.dim))
+    m = p.ptype == FLUID
+    for a in range(sim.case.dim):
+        m &= (p.pos[a] > lo[a] + margin) & (p.pos[a] < fmax[a] - margin)
+    return m
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_gradient_of_linear_field_is_exact_on_lattice(dim):
+    sim = make_simulation(_block_case(dim))
+    s, pm, p = sim.state, sim.params, sim.particles
+    coeff = np.array([3.0, -5.0, 7.0])[:, None]
+    P = (coeff[:dim] * p.pos[:dim]).sum(axis=0) + 11.0
+    out = np.zeros((3, p.n))
+    # gradient_correction gives V = V* - (dt/rho) grad P; with dt = 1, rho = -1: V = grad P
+    k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, s.nbr_start, s.nbr, pm.re_n,
+                          pm.d_over_n0, 0, 1.0, -1.0, out)
+    m = _interior(sim, 2.5 * sim.case.l0)
+    assert m.sum() > 50
+    err = np.abs(out[:dim, m] - coeff[:dim]).max()
+    assert err < 1e-9  # exact on the lattice up to round-off
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_laplacian_of_quadratic_field(dim):
+    """Eq. (6) with λ from eq. (7) is exact for x² + y² (+ z²) on the lattice: lap = 2D."""
+    sim = make_simulation(_block_case(dim))
+    s, pm, p = sim.state, sim.params, sim.particles
+    phi = (p.pos[:dim] ** 2).sum(axis=0)
+    vel = np.zeros((3, p.n))
+    vel[0] = phi
+    out = np.zeros((3, p.n))
+    # viscosity_gravity: V* = V + dt nu lap V with dt = nu = 1, g = 0
+    k.viscosity_gravity(p.pos, vel, p.ptype, s.nbr_start, s.nbr, pm.re_lap, pm.lap_coef, 1.0, 1.0,
+                        0.0, 0.0, 0.0, out)
+    lap = out[0] - phi
+    m = _interior(sim, (pm.re_lap / sim.case.l0 + 0.5) * sim.case.l0)
+    assert m.sum() > 10
+    np.testing.assert_allclose(lap[m], 2.0 * dim, rtol=1e-9)
+
+
+def test_gradient_on_jittered_lattice():
+    """Off the lattice eq. (5) is not exact. With ±0.05 l0 jitter and P = 3x + 5y + 1 on a 0.3 m block:
+    the 'minimum' form (P_j - P_min) stays within 20 % (measured 14 %); the paper's symmetric form
+    (P_j + P_i) carries a zeroth-order term P_i Σ r W / r² that is large against the gradient
+    (measured 540 %) — the reason the symmetric form is noisy in disordered flow (docs/method.md)."""
+    sim = make_simulation(_block_case(2))
+    s, pm, p = sim.state, sim.params, sim.particles
+    rng = np.random.default_rng(1)
+    fl = p.ptype == FLUID
+    p.pos[:2, fl] += rng.uniform(-0.05, 0.05, size=(2, fl.sum())) * sim.case.l0
+    sim.backend.build_neighbours(s)
+    P = 3.0 * p.pos[0] + 5.0 * p.pos[1] + 1.0
+    m = _interior(sim, 2.5 * sim.case.l0)
+    errs = []
+    for form in (0, 1):
+        out = np.zeros((3, p.n))
+        k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, s.nbr_start, s.nbr, pm.re_n,
+                              pm.d_over_n0, form, 1.0, -1.0, out)
+        rel = np.sqrt(((out[:2, m] - np.array([[3.0], [5.0]])) ** 2).sum(0)) / np.hypot(3, 5)
+        errs.append(rel.mean())
+    symmetric, minimum = errs
+    print(f'jittered gradient error: symmetric {symmetric:.3f}, minimum {minimum:.3f}')
+    assert minimum < 0.20
+    assert symmetric > 3 * minimum
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_free_surface_flags_of_a_block(dim):
+    """A block resting on the floor of a wider tank: top and sides are surface, interior is not."""
+    l0 = 0.01
+    width = 0.1
+    raw = {
+        "case": {"dimension": dim, "spacing": l0},
+        "time": {"dt": 0.001, "end_time": 0.01},
+        "tank": {"inner_min": [0.0] * dim, "inner_max": [0.3] * (dim - 1) + [0.2]},
+        "fluid": [{"min": [0.1] * (dim - 1) + [0.0], "max": [0.1 + width] * (dim - 1) + [0.08]}],
+    }
+    sim = make_simulation(validate(raw))
+    p, bc = sim.particles, sim.state.bc
+    fl = p.ptype == FLUID
+    up = dim - 1
+    top = fl & (p.pos[up] > 0.08 - l0)
+    side = fl & np.zeros(p.n, bool)
+    inner = fl.copy()
+    for a in range(dim - 1):
+        side |= fl & ((p.pos[a] < 0.1 + l0) | (p.pos[a] > 0.1 + width - l0))
+        inner &= (p.pos[a] > 0.1 + 2 * l0) & (p.pos[a] < 0.1 + width - 2 * l0)
+    inner &= p.pos[up] < 0.08 - 2 * l0
+    assert np.all(bc[top] == SURFACE)
+    assert np.all(bc[side] == SURFACE)
+    assert inner.sum() > 10 and np.all(bc[inner] == INNER)
+
+
+def _matrix(sim):
+    s = sim.state
+    n = sim.particles.n
+    rows, cols, vals = [np.arange(n)], [np.arange(n)], [s.diag.copy()]
+    for i in range(n):
+        a, L = int(s.nbr_start[i]), int(s.row_len[i])
+        rows.append(np.full(L, i))
+        cols.append(s.col[a:a + L].astype(np.int64))
+        vals.append(s.val[a:a + L])
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+
+
+def test_ppe_matrix_symmetric_and_solution_matches_direct_solve():
+    case = validate({
+        "case": {"dimension": 2, "spacing": 0.01},
+        "time": {"dt": 0.0005, "end_time": 0.05},
+        "tank": {"inner_min": [0.0, 0.0], "inner_max": [0.2, 0.2]},
+        "fluid": [{"min": [0.0, 0.0], "max": [0.08, 0.12]}],
+    })
+    sim = make_simulation(case)
+    for _ in range(20):  # a disordered, moving state
+        sim.step()
+    sim.build_neighbours()
+    sim.viscosity_and_gravity()
+    sim.backend.predict_positions(sim.state)
+    sim.number_density_and_free_surface()
+    sim.assemble_pressure_equation()
+    A = _matrix(sim)
+    asym = abs(A - A.T).max()
+    assert asym <= 1e-12 * abs(A).max()
+    s = sim.state
+    inner = s.bc == INNER
+    assert inner.sum() > 20
+    x_direct = spla.spsolve(A.tocsc(), s.b)
+    x = np.zeros(sim.particles.n)
+    it, res = k.solve_pcg(s.nbr_start, s.row_len, s.col, s.val, s.diag, s.b, x, 1e-10, 10_000)
+    assert res <= 1e-10
+    np.testing.assert_allclose(x, x_direct, rtol=0, atol=1e-7 * np.abs(x_direct).max())
