@@ -9,6 +9,7 @@ from mpsflow import backend_cpu as k
 from mpsflow.config import validate
 from mpsflow.operators import INNER, SURFACE
 from mpsflow.particles import FLUID, kernel_weight, lattice_constants
+from mpsflow.pressure import solve_pcg
 from mpsflow.run import make_simulation
 
 
@@ -70,7 +71,7 @@ def test_gradient_of_linear_field_is_exact_on_lattice(dim):
     P = (coeff[:dim] * p.pos[:dim]).sum(axis=0) + 11.0
     out = np.zeros((3, p.n))
     # gradient_correction gives V = V* - (dt/rho) grad P; with dt = 1, rho = -1: V = grad P
-    k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, s.nbr_start, s.nbr, pm.re_n,
+    k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_n,
                           pm.d_over_n0, 0, 1.0, -1.0, out)
     m = _interior(sim, 2.5 * sim.case.l0)
     assert m.sum() > 50
@@ -88,7 +89,7 @@ def test_laplacian_of_quadratic_field(dim):
     vel[0] = phi
     out = np.zeros((3, p.n))
     # viscosity_gravity: V* = V + dt nu lap V with dt = nu = 1, g = 0
-    k.viscosity_gravity(p.pos, vel, p.ptype, s.nbr_start, s.nbr, pm.re_lap, pm.lap_coef, 1.0, 1.0,
+    k.viscosity_gravity(p.pos, vel, p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_lap, pm.lap_coef, 1.0, 1.0,
                         0.0, 0.0, 0.0, out)
     lap = out[0] - phi
     m = _interior(sim, (pm.re_lap / sim.case.l0 + 0.5) * sim.case.l0)
@@ -112,7 +113,7 @@ def test_gradient_on_jittered_lattice():
     errs = []
     for form in (0, 1):
         out = np.zeros((3, p.n))
-        k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, s.nbr_start, s.nbr, pm.re_n,
+        k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_n,
                               pm.d_over_n0, form, 1.0, -1.0, out)
         rel = np.sqrt(((out[:2, m] - np.array([[3.0], [5.0]])) ** 2).sum(0)) / np.hypot(3, 5)
         errs.append(rel.mean())
@@ -154,7 +155,7 @@ def _matrix(sim):
     n = sim.particles.n
     rows, cols, vals = [np.arange(n)], [np.arange(n)], [s.diag.copy()]
     for i in range(n):
-        a, L = int(s.nbr_start[i]), int(s.row_len[i])
+        a, L = int(s.nbr_base[i]), int(s.row_len[i])
         rows.append(np.full(L, i))
         cols.append(s.col[a:a + L].astype(np.int64))
         vals.append(s.val[a:a + L])
@@ -184,6 +185,8 @@ def test_ppe_matrix_symmetric_and_solution_matches_direct_solve():
     assert inner.sum() > 20
     x_direct = spla.spsolve(A.tocsc(), s.b)
     x = np.zeros(sim.particles.n)
-    it, res = k.solve_pcg(s.nbr_start, s.row_len, s.col, s.val, s.diag, s.b, x, 1e-10, 10_000)
+    matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
+    work = tuple(np.empty(sim.particles.n) for _ in range(3))
+    it, res = solve_pcg(k.PcgKernels, matrix, s.b, x, 1e-10, 10_000, True, work)
     assert res <= 1e-10
     np.testing.assert_allclose(x, x_direct, rtol=0, atol=1e-7 * np.abs(x_direct).max())

@@ -44,40 +44,44 @@ def cell_sort(pos, ptype, ox, oy, oz, inv_w, nx, ny, nz):
 def _count_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, counts):
     dummy = np.empty(0, dtype=np.uint32)
     for i in prange(ptype.shape[0]):
-        counts[i + 1] = nb.scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w,
-                                           nx, ny, nz, r2, dummy, -1)
+        counts[i] = nb.scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w,
+                                       nx, ny, nz, r2, dummy, -1, 1, 0)
 
 
 @njit(parallel=True, cache=True)
-def _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_start, nbr):
+def _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_base, nbr_count, nbr):
     for i in prange(ptype.shape[0]):
         nb.scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2,
-                           nbr, np.int64(nbr_start[i]))
+                           nbr, np.int64(nbr_base[i]), 1, nbr_count[i])
 
 
 def neighbour_list(pos, ptype, grid, radius):
-    """Cell list + padded neighbour list within ``radius``: (nbr_start, nbr, sorted_idx)."""
+    """Cell list + neighbour list within ``radius`` in compressed rows (stride 1).
+
+    Returns (nbr, nbr_base, nbr_count, sorted_idx)."""
     ox, oy, oz = grid.origin
     nx, ny, nz = grid.shape
     inv_w = 1.0 / grid.width
     cell_start, sorted_idx, _ = cell_sort(pos, ptype, ox, oy, oz, inv_w, nx, ny, nz)
-    counts = np.zeros(ptype.shape[0] + 1, dtype=np.uint32)
+    n = ptype.shape[0]
+    nbr_count = np.zeros(n, dtype=np.uint32)
     r2 = radius * radius
-    _count_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, counts)
-    nbr_start = np.cumsum(counts, dtype=np.uint64)
-    if nbr_start[-1] >= 2**32:
+    _count_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_count)
+    ends = np.cumsum(nbr_count, dtype=np.uint64)
+    total = int(ends[-1]) if n else 0
+    if total >= 2**32:
         raise MemoryError("neighbour list exceeds 2^32 entries")
-    nbr_start = nbr_start.astype(np.uint32)
-    nbr = np.empty(int(nbr_start[-1]), dtype=np.uint32)
-    _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_start, nbr)
-    return nbr_start, nbr, sorted_idx
+    nbr_base = (ends - nbr_count).astype(np.uint32)
+    nbr = np.empty(max(total, 1), dtype=np.uint32)
+    _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_base, nbr_count, nbr)
+    return nbr, nbr_base, nbr_count, sorted_idx
 
 
 # ---------------------------------------------------------------- explicit stages
 @njit(parallel=True, cache=True)
-def viscosity_gravity(pos, vel, ptype, nbr_start, nbr, re_lap, lap_coef, nu, dt, gx, gy, gz, vel_star):
+def viscosity_gravity(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, nu, dt, gx, gy, gz, vel_star):
     for i in prange(ptype.shape[0]):
-        u, v, w = op.viscosity_gravity(i, pos, vel, ptype, nbr_start, nbr, re_lap, lap_coef, nu, dt, gx, gy, gz)
+        u, v, w = op.viscosity_gravity(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, nu, dt, gx, gy, gz)
         vel_star[0, i] = u
         vel_star[1, i] = v
         vel_star[2, i] = w
@@ -98,9 +102,9 @@ def move(pos, vel, ptype, dt, out):
 
 
 @njit(parallel=True, cache=True)
-def collision(pos, vel, ptype, nbr_start, nbr, dist, restitution, dt, vel_out, pos_inout):
+def collision(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restitution, dt, vel_out, pos_inout):
     for i in prange(ptype.shape[0]):
-        u, v, w = op.collision(i, pos, vel, ptype, nbr_start, nbr, dist, restitution)
+        u, v, w = op.collision(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restitution)
         vel_out[0, i] = u
         vel_out[1, i] = v
         vel_out[2, i] = w
@@ -111,29 +115,29 @@ def collision(pos, vel, ptype, nbr_start, nbr, dist, restitution, dt, vel_out, p
 
 
 @njit(parallel=True, cache=True)
-def number_density_and_surface(pos, ptype, nbr_start, nbr, re, n0, d_over_n0, low, high, alpha_f0, ndens, bc):
+def number_density_and_surface(pos, ptype, nbr, nbr_base, nbr_count, stride, re, n0, d_over_n0, low, high, alpha_f0, ndens, bc):
     for i in prange(ptype.shape[0]):
-        n, fx, fy, fz = op.number_density_and_asymmetry(i, pos, ptype, nbr_start, nbr, re)
+        n, fx, fy, fz = op.number_density_and_asymmetry(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re)
         ndens[i] = n
         bc[i] = op.boundary_condition(ptype[i], n, fx, fy, fz, n0, d_over_n0, low, high, alpha_f0)
 
 
 @njit(parallel=True, cache=True)
-def ppe_system(pos, vel, ptype, bc, ndens, nbr_start, nbr, re, d_over_n0, n0, gamma, rho, dt,
+def ppe_system(pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho, dt,
                re_lap, lap_coef, b, row_len, col, val, diag):
     for i in prange(ptype.shape[0]):
-        b[i] = op.ppe_source(i, pos, vel, ptype, bc, ndens, nbr_start, nbr, re, d_over_n0, n0, gamma, rho, dt)
-        cnt, d = op.ppe_row(i, pos, ptype, bc, nbr_start, nbr, re_lap, lap_coef, col, val)
+        b[i] = op.ppe_source(i, pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho, dt)
+        cnt, d = op.ppe_row(i, pos, ptype, bc, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, col, val)
         row_len[i] = cnt
         diag[i] = d
 
 
 @njit(parallel=True, cache=True)
-def gradient_correction(pos, vel_star, pressure, ptype, nbr_start, nbr, re, d_over_n0, form, dt, rho, vel):
+def gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form, dt, rho, vel):
     """SPEC eq. (14): V^{n+1} = V* - (dt/rho) <grad P^{n+1}> (fluid); others at rest."""
     c = dt / rho
     for i in prange(ptype.shape[0]):
-        gx, gy, gz = op.pressure_gradient(i, pos, pressure, ptype, nbr_start, nbr, re, d_over_n0, form)
+        gx, gy, gz = op.pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form)
         if ptype[i] == FLUID:
             vel[0, i] = vel_star[0, i] - c * gx
             vel[1, i] = vel_star[1, i] - c * gy
@@ -184,7 +188,7 @@ def fluid_stats(pos_a, pos_b, vel, ptype, bc):
 
 # ---------------------------------------------------------------- PPE solver (Jacobi PCG)
 @njit(parallel=True, cache=True)
-def _matvec_dot(row_start, row_len, col, val, diag, p, q):
+def _matvec_dot(row_base, row_len, stride, col, val, diag, p, q):
     """q = A p; returns p·q (blocked)."""
     n = p.shape[0]
     part = np.zeros(NBLOCKS)
@@ -192,7 +196,7 @@ def _matvec_dot(row_start, row_len, col, val, diag, p, q):
     for blk in prange(NBLOCKS):
         s = 0.0
         for i in range(blk * size, min(n, (blk + 1) * size)):
-            qi = op.row_times(i, row_start, row_len, col, val, diag, p)
+            qi = op.row_times(i, row_base, row_len, stride, col, val, diag, p)
             q[i] = qi
             s += p[i] * qi
         part[blk] = s
@@ -228,7 +232,7 @@ def _direction(p, r, diag, beta, precondition):
 
 
 @njit(parallel=True, cache=True)
-def _residual(row_start, row_len, col, val, diag, x, b, r, p, precondition):
+def _residual(row_base, row_len, stride, col, val, diag, x, b, r, p, precondition):
     """r = b - A x, p = M^-1 r; returns (b·b, r·r, r·p)."""
     n = x.shape[0]
     bb = np.zeros(NBLOCKS)
@@ -240,7 +244,7 @@ def _residual(row_start, row_len, col, val, diag, x, b, r, p, precondition):
         s1 = 0.0
         s2 = 0.0
         for i in range(blk * size, min(n, (blk + 1) * size)):
-            ri = b[i] - op.row_times(i, row_start, row_len, col, val, diag, x)
+            ri = b[i] - op.row_times(i, row_base, row_len, stride, col, val, diag, x)
             r[i] = ri
             zi = ri / diag[i] if precondition else ri
             p[i] = zi
@@ -253,32 +257,17 @@ def _residual(row_start, row_len, col, val, diag, x, b, r, p, precondition):
     return bb.sum(), rr.sum(), rz.sum()
 
 
-def solve_pcg(row_start, row_len, col, val, diag, b, x, tol, max_iter, precondition=True, work=None):
-    """Preconditioned CG on A x = b, x is the warm start and the result (in place).
+class PcgKernels:
+    """The four fused loops of PCG on the CPU (see :func:`mpsflow.pressure.solve_pcg`)."""
 
-    Stops at ||r|| <= tol ||b||. Returns (iterations, relative residual).
-    """
-    n = b.shape[0]
-    if work is None or work[0].shape[0] != n:
-        work = (np.empty(n), np.empty(n), np.empty(n))
-    r, p, q = work
-    bb, rr, rz = _residual(row_start, row_len, col, val, diag, x, b, r, p, precondition)
-    if bb == 0.0:
+    residual = staticmethod(_residual)
+    matvec_dot = staticmethod(_matvec_dot)
+    update = staticmethod(_update)
+    direction = staticmethod(_direction)
+
+    @staticmethod
+    def zero(x):
         x[:] = 0.0
-        return 0, 0.0
-    stop = tol * tol * bb
-    it = 0
-    while rr > stop and it < max_iter:
-        pq = _matvec_dot(row_start, row_len, col, val, diag, p, q)
-        if pq <= 0.0:
-            break
-        alpha = rz / pq
-        rr, rz_new = _update(x, r, p, q, diag, alpha, precondition)
-        beta = rz_new / rz
-        rz = rz_new
-        _direction(p, r, diag, beta, precondition)
-        it += 1
-    return it, float(np.sqrt(rr / bb))
 
 
 @njit(parallel=True, cache=True)

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import backend_cpu as k
-from .particles import ParticleSet
+from .particles import GHOST, ParticleSet
+from .pressure import solve_pcg
 
 
 def cuda_available() -> bool:
@@ -53,8 +54,10 @@ class CpuState:
     b: np.ndarray
     diag: np.ndarray
     row_len: np.ndarray
-    nbr_start: np.ndarray = None
     nbr: np.ndarray = None
+    nbr_base: np.ndarray = None
+    nbr_count: np.ndarray = None
+    stride: int = 1
     sorted_idx: np.ndarray = None
     col: np.ndarray = None
     val: np.ndarray = None
@@ -91,7 +94,7 @@ class CpuBackend:
         if reorder and s.sorted_idx is not None:
             self._reorder(s, s.sorted_idx)
         pos = s.pos_star if at_star else s.p.pos
-        s.nbr_start, s.nbr, s.sorted_idx = k.neighbour_list(pos, s.p.ptype, s.grid, pm.search_radius)
+        s.nbr, s.nbr_base, s.nbr_count, s.sorted_idx = k.neighbour_list(pos, s.p.ptype, s.grid, pm.search_radius)
         if s.col is None or s.col.shape[0] < s.nbr.shape[0]:
             size = int(s.nbr.shape[0] * 1.2) + 16
             s.col = np.zeros(size, dtype=np.uint32)
@@ -107,7 +110,7 @@ class CpuBackend:
     def viscosity_and_gravity(self, s: CpuState):
         pm = s.params
         gx, gy, gz = pm.gravity
-        k.viscosity_gravity(s.p.pos, s.p.vel, s.p.ptype, s.nbr_start, s.nbr, pm.re_lap, pm.lap_coef,
+        k.viscosity_gravity(s.p.pos, s.p.vel, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_lap, pm.lap_coef,
                             pm.nu, pm.dt, gx, gy, gz, s.vel_star)
 
     def predict_positions(self, s: CpuState) -> float:
@@ -115,7 +118,7 @@ class CpuBackend:
         pm = s.params
         k.move(s.p.pos, s.vel_star, s.p.ptype, pm.dt, s.pos_star)
         if pm.collision:
-            k.collision(s.pos_star, s.vel_star, s.p.ptype, s.nbr_start, s.nbr, pm.collision_dist,
+            k.collision(s.pos_star, s.vel_star, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.collision_dist,
                         pm.restitution, pm.dt, s.vel_tmp, s.pos_star)
             s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
         _, moved, _ = k.fluid_stats(s.pos_star, s.p.pos, s.vel_star, s.p.ptype, s.bc)
@@ -124,12 +127,12 @@ class CpuBackend:
     def number_density_and_free_surface(self, s: CpuState, at_star=True):
         pm = s.params
         pos = s.pos_star if at_star else s.p.pos
-        k.number_density_and_surface(pos, s.p.ptype, s.nbr_start, s.nbr, pm.re_n, pm.consts.n0,
+        k.number_density_and_surface(pos, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_n, pm.consts.n0,
                                      pm.d_over_n0, pm.low, pm.high, pm.alpha_f0, s.p.number_density, s.bc)
 
     def assemble_pressure_equation(self, s: CpuState):
         pm = s.params
-        k.ppe_system(s.pos_star, s.vel_star, s.p.ptype, s.bc, s.p.number_density, s.nbr_start, s.nbr,
+        k.ppe_system(s.pos_star, s.vel_star, s.p.ptype, s.bc, s.p.number_density, s.nbr, s.nbr_base, s.nbr_count, 1,
                      pm.re_n, pm.d_over_n0, pm.consts.n0, pm.gamma, pm.rho, pm.dt, pm.re_lap,
                      pm.lap_coef, s.b, s.row_len, s.col, s.val, s.diag)
 
@@ -138,14 +141,14 @@ class CpuBackend:
         k.clip_and_zero(s.p.pressure, s.bc, False)  # warm start: last pressure on the unknowns
         if s.work is None or s.work[0].shape[0] != s.p.n:
             s.work = tuple(np.empty(s.p.n) for _ in range(3))
-        it, res = k.solve_pcg(s.nbr_start, s.row_len, s.col, s.val, s.diag, s.b, s.p.pressure,
-                              pm.tol, pm.max_iter, pm.precondition, s.work)
+        matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
+        it, res = solve_pcg(k.PcgKernels, matrix, s.b, s.p.pressure, pm.tol, pm.max_iter, pm.precondition, s.work)
         k.clip_and_zero(s.p.pressure, s.bc, pm.clip)
         return it, res
 
     def correct_velocity_and_position(self, s: CpuState):
         pm = s.params
-        k.gradient_correction(s.pos_star, s.vel_star, s.p.pressure, s.p.ptype, s.nbr_start, s.nbr,
+        k.gradient_correction(s.pos_star, s.vel_star, s.p.pressure, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1,
                               pm.re_n, pm.d_over_n0, pm.gradient_form, pm.dt, pm.rho, s.p.vel)
         k.move(s.p.pos, s.p.vel, s.p.ptype, pm.dt, s.pos_star)  # r^{n+1} = r^n + dt V^{n+1}
         s.p.pos, s.pos_star = s.pos_star, s.p.pos
@@ -155,7 +158,7 @@ class CpuBackend:
     def remove_escaped_particles(self, s: CpuState) -> int:
         lo, hi = s.domain.lo, s.domain.hi
         k.remove_escaped(s.p.pos, s.p.vel, s.p.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2])
-        return int(np.count_nonzero(s.p.ptype == 3))
+        return int(np.count_nonzero(s.p.ptype == GHOST))
 
     def initial_state(self, s: CpuState):
         self.build_neighbours(s)

@@ -291,8 +291,8 @@ def _check_consistency(case: Case):
         for a in range(dim):
             if ob["max"][a] <= ob["min"][a]:
                 raise _err(p, f"obstacle[{j}].max", f"must exceed obstacle[{j}].min along axis {a}")
-    # Courant check: the fastest free fall over the tank height must stay under courant_max.
-    height = hi[dim - 1] - lo[dim - 1]
+    # Courant check: a free fall from the highest fluid to the floor must stay near courant_max.
+    height = max(b["max"][dim - 1] for b in d["fluid"]) - lo[dim - 1]
     vmax = math.sqrt(2.0 * gmag * height) if gmag > 0 else 0.0
     dt, cmax = d["time"]["dt"], d["method"]["courant_max"]
     if vmax * dt / l0 > 5.0 * cmax:

@@ -2,7 +2,10 @@
 
 Once per step, at the positions r^n, particles are binned into cubic cells of width w >= the
 search radius r_s = re_max + skin, and every particle collects the indices of all particles
-within r_s (compressed rows: ``nbr_start``/``nbr``, unsigned). The skin (2 courant_max l0) covers
+within r_s: the k-th neighbour of i is ``nbr[nbr_base[i] + k * stride]`` for k < ``nbr_count[i]``
+(unsigned indices). The CPU stores compressed rows (stride 1: a count pass, a prefix sum, a fill
+pass); the GPU a fixed-width column-major table (base i, stride N), coalesced across threads.
+The skin (2 courant_max l0) covers
 the relative motion of two particles during the step, so that every operator of the step, at
 r^n or at r*, finds all its neighbours within its own radius in this one list; the time step
 checks the real displacement and rebuilds if it ever exceeds the skin.
@@ -61,11 +64,12 @@ def particle_cell(i, pos, ptype, ox, oy, oz, inv_w, nx, ny, nz):
 
 @register_jitable
 def scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz,
-                    r2max, out, out_start):
-    """Count (out_start < 0) or write (into ``out`` from ``out_start``) the neighbours of i.
+                    r2max, out, out_base, stride, capacity):
+    """Count the neighbours of i and write the first ``capacity`` of them to
+    ``out[out_base + k * stride]`` (nothing is written when out_base < 0).
 
     Neighbours are the particles j != i within sqrt(r2max), visited cell by cell in a fixed
-    order, so the list is deterministic. Returns the count.
+    order. Returns the full count (which may exceed capacity: the caller checks).
     """
     count = 0
     if ptype[i] == GHOST:
@@ -97,7 +101,7 @@ def scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx
                     ry = pos[1, j] - yi
                     rz = pos[2, j] - zi
                     if rx * rx + ry * ry + rz * rz < r2max:
-                        if out_start >= 0:
-                            out[out_start + count] = j
+                        if out_base >= 0 and count < capacity:
+                            out[out_base + count * stride] = j
                         count += 1
     return count

@@ -1,7 +1,9 @@
 """MPS particle interaction models, per particle (SPEC §2–§4).
 
-Each function computes one particle's value from flat arrays and its row of the neighbour list
-(``nbr_start``/``nbr``, see :mod:`mpsflow.neighbours`). They are ``register_jitable``: the CPU
+Each function computes one particle's value from flat arrays and its entries of the neighbour
+list: the k-th neighbour of i is ``nbr[nbr_base[i] + k * stride]`` for k < ``nbr_count[i]``
+(compressed rows on the CPU: stride 1; column-major ELL on the GPU: stride N, coalesced; see
+:mod:`mpsflow.neighbours`). They are ``register_jitable``: the CPU
 backend runs them in Numba ``prange`` loops, the CUDA backend in ``cuda.jit`` kernels. They use
 only ``math`` and scalar arithmetic, so the same source compiles for both targets.
 """
@@ -27,7 +29,7 @@ def weight(r, re):
 
 
 @register_jitable
-def viscosity_gravity(i, pos, vel, ptype, nbr_start, nbr, re_lap, lap_coef, nu, dt, gx, gy, gz):
+def viscosity_gravity(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, nu, dt, gx, gy, gz):
     """SPEC eq. (11): V* = V + dt (nu <lap V> + g) for a fluid particle; walls stay at rest.
 
     ``lap_coef`` = 2D / (n0 λ) of the Laplacian (SPEC eq. 6); walls and dummies count as V = 0
@@ -44,8 +46,9 @@ def viscosity_gravity(i, pos, vel, ptype, nbr_start, nbr, re_lap, lap_coef, nu, 
     lx = 0.0
     ly = 0.0
     lz = 0.0
-    for k in range(nbr_start[i], nbr_start[i + 1]):
-        j = nbr[k]
+    base = nbr_base[i]
+    for k in range(nbr_count[i]):
+        j = nbr[base + k * stride]
         rx = pos[0, j] - xi
         ry = pos[1, j] - yi
         rz = pos[2, j] - zi
@@ -59,7 +62,7 @@ def viscosity_gravity(i, pos, vel, ptype, nbr_start, nbr, re_lap, lap_coef, nu, 
 
 
 @register_jitable
-def collision(i, pos, vel, ptype, nbr_start, nbr, dist, restitution):
+def collision(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restitution):
     """Collision model (MPS-Basic): fluid particles closer than ``dist`` that approach each other
     exchange momentum with a coefficient of restitution. Equal masses; walls do not move.
     Reads ``vel`` of all particles (Jacobi form, so the result does not depend on order).
@@ -76,8 +79,9 @@ def collision(i, pos, vel, ptype, nbr_start, nbr, dist, restitution):
     dv = 0.0
     dw = 0.0
     d2 = dist * dist
-    for k in range(nbr_start[i], nbr_start[i + 1]):
-        j = nbr[k]
+    base = nbr_base[i]
+    for k in range(nbr_count[i]):
+        j = nbr[base + k * stride]
         if ptype[j] == GHOST:
             continue
         rx = pos[0, j] - xi
@@ -96,7 +100,7 @@ def collision(i, pos, vel, ptype, nbr_start, nbr, dist, restitution):
 
 
 @register_jitable
-def number_density_and_asymmetry(i, pos, ptype, nbr_start, nbr, re):
+def number_density_and_asymmetry(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re):
     """SPEC eq. (4) n_i = Σ W, and the un-normalised asymmetry vector of eq. (9) Σ (r_i - r_j)/r W.
 
     All particle types count; lost particles do not.
@@ -108,8 +112,9 @@ def number_density_and_asymmetry(i, pos, ptype, nbr_start, nbr, re):
     fx = 0.0
     fy = 0.0
     fz = 0.0
-    for k in range(nbr_start[i], nbr_start[i + 1]):
-        j = nbr[k]
+    base = nbr_base[i]
+    for k in range(nbr_count[i]):
+        j = nbr[base + k * stride]
         if ptype[j] == GHOST:
             continue
         rx = xi - pos[0, j]
@@ -145,7 +150,7 @@ def boundary_condition(ptype_i, n, fx, fy, fz, n0, d_over_n0, low, high, alpha_f
 
 
 @register_jitable
-def ppe_source(i, pos, vel, ptype, bc, ndens, nbr_start, nbr, re, d_over_n0, n0, gamma, rho, dt):
+def ppe_source(i, pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho, dt):
     """Right-hand side b_i of A P = b with A = -<lap> (SPEC eq. 13, mixed source):
 
     b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
@@ -160,8 +165,9 @@ def ppe_source(i, pos, vel, ptype, bc, ndens, nbr_start, nbr, re, d_over_n0, n0,
     vi = vel[1, i]
     wi = vel[2, i]
     div = 0.0
-    for k in range(nbr_start[i], nbr_start[i + 1]):
-        j = nbr[k]
+    base = nbr_base[i]
+    for k in range(nbr_count[i]):
+        j = nbr[base + k * stride]
         if ptype[j] == GHOST:
             continue
         rx = pos[0, j] - xi
@@ -176,8 +182,8 @@ def ppe_source(i, pos, vel, ptype, bc, ndens, nbr_start, nbr, re, d_over_n0, n0,
 
 
 @register_jitable
-def ppe_row(i, pos, ptype, bc, nbr_start, nbr, re_lap, lap_coef, col, val):
-    """Row i of A = -<lap> (SPEC eq. 6) for an inner particle, written at nbr_start[i] onwards.
+def ppe_row(i, pos, ptype, bc, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, col, val):
+    """Row i of A = -<lap> (SPEC eq. 6) for an inner particle, written at the addresses of i's neighbour entries.
 
     A_ii = c Σ_j W_ij over fluid and wall neighbours, A_ij = -c W_ij for inner j (surface
     neighbours have P = 0 and drop out), c = 2D/(n0 λ). Returns (off-diagonal count, A_ii).
@@ -188,11 +194,11 @@ def ppe_row(i, pos, ptype, bc, nbr_start, nbr, re_lap, lap_coef, col, val):
     xi = pos[0, i]
     yi = pos[1, i]
     zi = pos[2, i]
-    start = nbr_start[i]
+    base = nbr_base[i]
     count = 0
     diag = 0.0
-    for k in range(start, nbr_start[i + 1]):
-        j = nbr[k]
+    for k in range(nbr_count[i]):
+        j = nbr[base + k * stride]
         if bc[j] == EXCLUDED:
             continue
         rx = pos[0, j] - xi
@@ -203,8 +209,8 @@ def ppe_row(i, pos, ptype, bc, nbr_start, nbr, re_lap, lap_coef, col, val):
             a = lap_coef * w
             diag += a
             if bc[j] == INNER:
-                col[start + count] = j
-                val[start + count] = -a
+                col[base + count * stride] = j
+                val[base + count * stride] = -a
                 count += 1
     if diag == 0.0:
         return 0, 1.0
@@ -212,17 +218,19 @@ def ppe_row(i, pos, ptype, bc, nbr_start, nbr, re_lap, lap_coef, col, val):
 
 
 @register_jitable
-def row_times(i, row_start, row_len, col, val, diag, x):
-    """(A x)_i for the PPE matrix stored as diagonal + padded rows."""
+def row_times(i, row_base, row_len, stride, col, val, diag, x):
+    """(A x)_i for the PPE matrix stored as its diagonal + off-diagonal entries at the addresses
+    of the neighbour list (row_base[i] + k stride, k < row_len[i])."""
     s = diag[i] * x[i]
-    start = row_start[i]
-    for k in range(start, start + row_len[i]):
-        s += val[k] * x[col[k]]
+    base = row_base[i]
+    for k in range(row_len[i]):
+        a = base + k * stride
+        s += val[a] * x[col[a]]
     return s
 
 
 @register_jitable
-def pressure_gradient(i, pos, pressure, ptype, nbr_start, nbr, re, d_over_n0, form):
+def pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form):
     """SPEC eq. (5): <grad P>_i = (D/n0) Σ (P_j + P_i) (r_j - r_i) / |r_j - r_i|² W.
 
     Dummy particles carry no pressure of their own: they enter with P_j = P_i (zero normal
@@ -236,8 +244,8 @@ def pressure_gradient(i, pos, pressure, ptype, nbr_start, nbr, re, d_over_n0, fo
     pi = pressure[i]
     if form == 1:  # Koshizuka & Oka: P_j - min P over the neighbourhood
         pmin = pi
-        for k in range(nbr_start[i], nbr_start[i + 1]):
-            j = nbr[k]
+        for k in range(nbr_count[i]):
+            j = nbr[nbr_base[i] + k * stride]
             if ptype[j] == FLUID or ptype[j] == WALL:
                 rx = pos[0, j] - xi
                 ry = pos[1, j] - yi
@@ -248,8 +256,9 @@ def pressure_gradient(i, pos, pressure, ptype, nbr_start, nbr, re, d_over_n0, fo
     gx = 0.0
     gy = 0.0
     gz = 0.0
-    for k in range(nbr_start[i], nbr_start[i + 1]):
-        j = nbr[k]
+    base = nbr_base[i]
+    for k in range(nbr_count[i]):
+        j = nbr[base + k * stride]
         t = ptype[j]
         if t == GHOST:
             continue

@@ -1,0 +1,96 @@
+"""Cost of one MPS step on the CPU: µs per particle-step, PPE iterations, share of each stage.
+
+    python benchmarks/step_cost.py [--case cases/dambreak_3d.toml] [--warmup 20] [--steps 50]
+                                   [--threads 1,2] [--repeat 1] [--json benchmarks/results/step_cost.json]
+
+Each thread count runs in a fresh process (Numba's thread pool is fixed per process). The warm-up
+steps (which include JIT compilation on a cold cache) are not timed. Reported per thread count:
+median over repeats of the timed steps' wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+
+def measure(case_path: str, warmup: int, steps: int, spacing: float | None) -> dict:
+    import numba
+    import numpy as np
+
+    from mpsflow.config import load_case
+    from mpsflow.run import make_simulation
+
+    case = load_case(case_path, spacing=spacing)
+    sim = make_simulation(case)
+    for _ in range(warmup):
+        sim.step()
+    for k in sim.stage_seconds:
+        sim.stage_seconds[k] = 0.0
+    iters = []
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        iters.append(sim.step().ppe_iterations)
+    wall = time.perf_counter() - t0
+    n = sim.particles.n
+    total = sum(sim.stage_seconds.values())
+    return {
+        "threads": numba.get_num_threads(), "particles": sim.particles.counts(), "steps": steps,
+        "warmup_steps": warmup, "seconds_per_step": wall / steps,
+        "us_per_particle_step": wall / steps / n * 1e6,
+        "ppe_iterations_mean": float(np.mean(iters)), "ppe_iterations_max": int(np.max(iters)),
+        "us_per_particle_ppe_iteration": sim.stage_seconds["ppe_solve"] / max(sum(iters), 1) / n * 1e6,
+        "stage_share": {k: v / total for k, v in sim.stage_seconds.items()},
+        "sim_time_reached": sim.time,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--case", default=str(ROOT / "cases" / "dambreak_3d.toml"))
+    ap.add_argument("--spacing", type=float)
+    ap.add_argument("--warmup", type=int, default=20)
+    ap.add_argument("--steps", type=int, default=50)
+    ap.add_argument("--threads", default="1,2")
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--json", default=str(HERE / "results" / "step_cost.json"))
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.child:
+        print(json.dumps(measure(a.case, a.warmup, a.steps, a.spacing)))
+        return
+    from mpsflow.run import machine_info
+
+    results = []
+    for t in [int(x) for x in a.threads.split(",")]:
+        runs = []
+        for _ in range(a.repeat):
+            env = dict(os.environ, NUMBA_NUM_THREADS=str(t))
+            cmd = [sys.executable, __file__, "--child", "--case", a.case, "--warmup", str(a.warmup), "--steps", str(a.steps)]
+            if a.spacing:
+                cmd += ["--spacing", str(a.spacing)]
+            out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+            runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        runs.sort(key=lambda r: r["us_per_particle_step"])
+        med = runs[len(runs) // 2]
+        med["repeats_us_per_particle_step"] = [r["us_per_particle_step"] for r in runs]
+        results.append(med)
+        print(f"threads={t}: {med['us_per_particle_step']:.3f} µs/particle-step, {med['seconds_per_step']:.3f} s/step, "
+              f"PPE {med['ppe_iterations_mean']:.1f} it/step, particles {med['particles']['total']:,}", flush=True)
+    doc = {"benchmark": "step_cost", "case": a.case, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+           "machine": machine_info(), "results": results}
+    Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(a.json).write_text(json.dumps(doc, indent=2) + "\n")
+    print(f"wrote {a.json}")
+
+
+if __name__ == "__main__":
+    main()
