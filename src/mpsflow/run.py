@@ -74,6 +74,8 @@ def run_case(case: Case, out: Path, steps: int | None = None, end_time: float | 
         "steps": 0, "sim_time": 0.0, "wall_time_s": 0.0, "us_per_particle_step": None,
         "ppe_iterations_mean": None, "lost_particles": 0, "machine": machine_info(),
     }
+    summary["device_name"] = getattr(backend, "device_name", platform.processor() or platform.machine())
+    log(f"device: {backend.name} ({summary['device_name']}), precision {precision}, threads {summary['threads']}")
     log(f"{case.case['name']}: {counts['fluid']:,} fluid, {counts['wall']:,} wall, {counts['dummy']:,} dummy, "
         f"{counts['total']:,} total particles (l0 = {case.l0:g} m)")
     writer = RunWriter(out)

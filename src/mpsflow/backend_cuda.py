@@ -1,0 +1,578 @@
+"""CUDA backend: ``cuda.jit`` kernels around the same per-particle physics as the CPU backend.
+
+Arrays live on the GPU for the whole run; the host sees per-step scalars (reductions) and the
+particles only when it asks for output. Layout differences from the CPU, all in loop code:
+
+* neighbour list: fixed-width column-major table (entry k of particle i at ``i + k N``), so
+  that neighbouring threads read neighbouring addresses; its width grows if a particle overflows;
+* cell sort: atomic counting, a prefix sum, an atomic scatter, then a per-cell insertion sort
+  by particle index — the same order as the CPU's stable counting sort;
+* reductions (PCG dot products, maxima): shared-memory block reductions + one atomic per block.
+
+Runs on the real GPU or, with ``NUMBA_ENABLE_CUDASIM=1``, in Numba's CUDA simulator (tests).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+from numba import cuda, float64, int64
+
+from . import neighbours as nb
+from . import operators as op
+from .particles import FLUID, GHOST, ParticleSet
+from .pressure import solve_pcg
+
+SIM = os.environ.get("NUMBA_ENABLE_CUDASIM", "0") == "1"
+TPB = 32 if SIM else 256  # threads per block (the simulator runs each thread as a Python thread)
+SCAN_THREADS = 32 if SIM else 1024
+
+
+def _blocks(n):
+    return max(1, (n + TPB - 1) // TPB)
+
+
+@cuda.jit(device=True)
+def block_sum_shared(value, out, slot):
+    """Add ``value`` of every thread of the block into out[slot]: a shared-memory tree, then one
+    atomic per block (all threads of the block must call it)."""
+    sm = cuda.shared.array(TPB, float64)
+    t = cuda.threadIdx.x
+    sm[t] = value
+    cuda.syncthreads()
+    step = TPB // 2
+    while step > 0:
+        if t < step:
+            sm[t] += sm[t + step]
+        cuda.syncthreads()
+        step //= 2
+    if t == 0:
+        cuda.atomic.add(out, slot, sm[0])
+
+
+@cuda.jit(device=True)
+def block_max_shared(value, out, slot):
+    """Maximum of ``value`` over the block into out[slot] (values >= 0), like block_sum_shared."""
+    sm = cuda.shared.array(TPB, float64)
+    t = cuda.threadIdx.x
+    sm[t] = value
+    cuda.syncthreads()
+    step = TPB // 2
+    while step > 0:
+        if t < step:
+            sm[t] = max(sm[t], sm[t + step])
+        cuda.syncthreads()
+        step //= 2
+    if t == 0:
+        cuda.atomic.max(out, slot, sm[0])
+
+
+@cuda.jit(device=True)
+def sum_atomic(value, out, slot):
+    cuda.atomic.add(out, slot, value)
+
+
+@cuda.jit(device=True)
+def max_atomic(value, out, slot):
+    cuda.atomic.max(out, slot, value)
+
+
+# The simulator runs threads as Python threads: its barriers are slow, its atomics fast.
+_block_sum = sum_atomic if SIM else block_sum_shared
+_block_max = max_atomic if SIM else block_max_shared
+
+
+# ---------------------------------------------------------------- neighbour search
+@cuda.jit
+def k_cell_count(pos, ptype, ox, oy, oz, inv_w, nx, ny, nz, cell, counts):
+    i = cuda.grid(1)
+    if i < ptype.shape[0]:
+        c = nb.particle_cell(i, pos, ptype, ox, oy, oz, inv_w, nx, ny, nz)
+        cell[i] = c
+        cuda.atomic.add(counts, c, 1)
+
+
+@cuda.jit
+def k_exclusive_scan(src, dst, n):
+    """dst[i] = sum(src[:i]) for i <= n, in one block: chunked serial sums + a scan of chunk sums."""
+    sm = cuda.shared.array(SCAN_THREADS, int64)
+    t = cuda.threadIdx.x
+    chunk = (n + SCAN_THREADS - 1) // SCAN_THREADS
+    lo = t * chunk
+    hi = min(n, lo + chunk)
+    s = 0
+    for k in range(lo, hi):
+        s += src[k]
+    sm[t] = s
+    cuda.syncthreads()
+    if t == 0:
+        acc = 0
+        for k in range(SCAN_THREADS):
+            v = sm[k]
+            sm[k] = acc
+            acc += v
+        dst[n] = acc
+    cuda.syncthreads()
+    acc = sm[t]
+    for k in range(lo, hi):
+        dst[k] = acc
+        acc += src[k]
+
+
+@cuda.jit
+def k_cell_scatter(cell, fill, sorted_idx):
+    i = cuda.grid(1)
+    if i < cell.shape[0]:
+        k = cuda.atomic.add(fill, cell[i], 1)
+        sorted_idx[k] = i
+
+
+@cuda.jit
+def k_sort_cells(cell_start, sorted_idx, ncells):
+    """Insertion sort of each cell's particle indices: the CPU's (stable) order."""
+    c = cuda.grid(1)
+    if c <= ncells:
+        a = cell_start[c]
+        b = cell_start[c + 1]
+        for k in range(a + 1, b):
+            v = sorted_idx[k]
+            m = k - 1
+            while m >= a and sorted_idx[m] > v:
+                sorted_idx[m + 1] = sorted_idx[m]
+                m -= 1
+            sorted_idx[m + 1] = v
+
+
+@cuda.jit
+def k_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr, nbr_count,
+                 capacity, overflow):
+    i = cuda.grid(1)
+    n = ptype.shape[0]
+    if i < n:
+        c = nb.scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2,
+                               nbr, i, n, capacity)
+        nbr_count[i] = min(c, capacity)
+        if c > capacity:
+            cuda.atomic.max(overflow, 0, c)
+
+
+# ---------------------------------------------------------------- explicit stages
+@cuda.jit
+def k_viscosity_gravity(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, nu, dt, gx, gy, gz, vel_star):
+    i = cuda.grid(1)
+    if i < ptype.shape[0]:
+        u, v, w = op.viscosity_gravity(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, nu, dt, gx, gy, gz)
+        vel_star[0, i] = u
+        vel_star[1, i] = v
+        vel_star[2, i] = w
+
+
+@cuda.jit
+def k_move(pos, vel, ptype, dt, out):
+    i = cuda.grid(1)
+    if i < ptype.shape[0]:
+        if ptype[i] == FLUID:
+            out[0, i] = pos[0, i] + dt * vel[0, i]
+            out[1, i] = pos[1, i] + dt * vel[1, i]
+            out[2, i] = pos[2, i] + dt * vel[2, i]
+        else:
+            out[0, i] = pos[0, i]
+            out[1, i] = pos[1, i]
+            out[2, i] = pos[2, i]
+
+
+@cuda.jit
+def k_collision(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restitution, vel_out):
+    i = cuda.grid(1)
+    if i < ptype.shape[0]:
+        u, v, w = op.collision(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restitution)
+        vel_out[0, i] = u
+        vel_out[1, i] = v
+        vel_out[2, i] = w
+
+
+@cuda.jit
+def k_collision_move(pos, vel_old, vel_new, dt):
+    i = cuda.grid(1)
+    if i < pos.shape[1]:
+        pos[0, i] += dt * (vel_new[0, i] - vel_old[0, i])
+        pos[1, i] += dt * (vel_new[1, i] - vel_old[1, i])
+        pos[2, i] += dt * (vel_new[2, i] - vel_old[2, i])
+
+
+@cuda.jit
+def k_number_density_and_surface(pos, ptype, nbr, nbr_base, nbr_count, stride, re, n0, d_over_n0, low, high, alpha_f0, ndens, bc):
+    i = cuda.grid(1)
+    if i < ptype.shape[0]:
+        n, fx, fy, fz = op.number_density_and_asymmetry(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re)
+        ndens[i] = n
+        bc[i] = op.boundary_condition(ptype[i], n, fx, fy, fz, n0, d_over_n0, low, high, alpha_f0)
+
+
+@cuda.jit
+def k_ppe_system(pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho, dt,
+                 re_lap, lap_coef, b, row_len, col, val, diag):
+    i = cuda.grid(1)
+    if i < ptype.shape[0]:
+        b[i] = op.ppe_source(i, pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho, dt)
+        cnt, d = op.ppe_row(i, pos, ptype, bc, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, col, val)
+        row_len[i] = cnt
+        diag[i] = d
+
+
+@cuda.jit
+def k_clip_and_zero(pressure, bc, clip):
+    i = cuda.grid(1)
+    if i < pressure.shape[0]:
+        if bc[i] != op.INNER or (clip and pressure[i] < 0.0):
+            pressure[i] = 0.0
+
+
+@cuda.jit
+def k_gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form, dt, rho, vel):
+    i = cuda.grid(1)
+    if i < ptype.shape[0]:
+        gx, gy, gz = op.pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form)
+        c = dt / rho
+        if ptype[i] == FLUID:
+            vel[0, i] = vel_star[0, i] - c * gx
+            vel[1, i] = vel_star[1, i] - c * gy
+            vel[2, i] = vel_star[2, i] - c * gz
+        else:
+            vel[0, i] = 0.0
+            vel[1, i] = 0.0
+            vel[2, i] = 0.0
+
+
+@cuda.jit
+def k_remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, out):
+    i = cuda.grid(1)
+    lost = 0.0
+    if i < ptype.shape[0]:
+        if ptype[i] == FLUID:
+            x = pos[0, i]
+            y = pos[1, i]
+            z = pos[2, i]
+            if not (x >= lo0 and x <= hi0 and y >= lo1 and y <= hi1 and z >= lo2 and z <= hi2):
+                ptype[i] = GHOST
+                vel[0, i] = 0.0
+                vel[1, i] = 0.0
+                vel[2, i] = 0.0
+        if ptype[i] == GHOST:
+            lost = 1.0
+    _block_sum(lost, out, 0)
+
+
+@cuda.jit
+def k_fluid_stats(pos_a, pos_b, vel, ptype, bc, out):
+    """out[0] = max |V|², out[1] = max |pos_a - pos_b|², out[2] += surface count (fluid only)."""
+    i = cuda.grid(1)
+    v2 = 0.0
+    d2 = 0.0
+    surf = 0.0
+    if i < ptype.shape[0] and ptype[i] == FLUID:
+        v2 = vel[0, i] ** 2 + vel[1, i] ** 2 + vel[2, i] ** 2
+        d2 = (pos_a[0, i] - pos_b[0, i]) ** 2 + (pos_a[1, i] - pos_b[1, i]) ** 2 + (pos_a[2, i] - pos_b[2, i]) ** 2
+        if bc[i] == op.SURFACE:
+            surf = 1.0
+    _block_max(v2, out, 0)
+    _block_max(d2, out, 1)
+    _block_sum(surf, out, 2)
+
+
+@cuda.jit
+def k_gather(src, dst, order):
+    i = cuda.grid(1)
+    if i < order.shape[0]:
+        dst[i] = src[order[i]]
+
+
+@cuda.jit
+def k_gather3(src, dst, order):
+    i = cuda.grid(1)
+    if i < order.shape[0]:
+        j = order[i]
+        dst[0, i] = src[0, j]
+        dst[1, i] = src[1, j]
+        dst[2, i] = src[2, j]
+
+
+# ---------------------------------------------------------------- PCG loops
+@cuda.jit
+def k_residual(row_base, row_len, stride, col, val, diag, x, b, r, p, precondition, sums):
+    i = cuda.grid(1)
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    if i < x.shape[0]:
+        ri = b[i] - op.row_times(i, row_base, row_len, stride, col, val, diag, x)
+        r[i] = ri
+        zi = ri / diag[i] if precondition else ri
+        p[i] = zi
+        s0 = b[i] * b[i]
+        s1 = ri * ri
+        s2 = ri * zi
+    _block_sum(s0, sums, 0)
+    _block_sum(s1, sums, 1)
+    _block_sum(s2, sums, 2)
+
+
+@cuda.jit
+def k_matvec_dot(row_base, row_len, stride, col, val, diag, p, q, sums):
+    i = cuda.grid(1)
+    s = 0.0
+    if i < p.shape[0]:
+        qi = op.row_times(i, row_base, row_len, stride, col, val, diag, p)
+        q[i] = qi
+        s = p[i] * qi
+    _block_sum(s, sums, 0)
+
+
+@cuda.jit
+def k_update(x, r, p, q, diag, alpha, precondition, sums):
+    i = cuda.grid(1)
+    a = 0.0
+    c = 0.0
+    if i < x.shape[0]:
+        x[i] += alpha * p[i]
+        ri = r[i] - alpha * q[i]
+        r[i] = ri
+        a = ri * ri
+        c = ri * ri / diag[i] if precondition else ri * ri
+    _block_sum(a, sums, 0)
+    _block_sum(c, sums, 1)
+
+
+@cuda.jit
+def k_direction(p, r, diag, beta, precondition):
+    i = cuda.grid(1)
+    if i < p.shape[0]:
+        z = r[i] / diag[i] if precondition else r[i]
+        p[i] = z + beta * p[i]
+
+
+@cuda.jit
+def k_zero(x):
+    i = cuda.grid(1)
+    if i < x.shape[0]:
+        x[i] = 0.0
+
+
+class CudaPcgKernels:
+    """The PCG loops of :mod:`mpsflow.pressure` on the GPU; each returns its sums to the host."""
+
+    def __init__(self):
+        self.sums = cuda.device_array(4, dtype=np.float64)
+
+    def _sums(self, k):
+        h = self.sums.copy_to_host()
+        return tuple(float(v) for v in h[:k])
+
+    def _clear(self):
+        self.sums.copy_to_device(np.zeros(4))
+
+    def residual(self, row_base, row_len, stride, col, val, diag, x, b, r, p, pre):
+        self._clear()
+        k_residual[_blocks(x.shape[0]), TPB](row_base, row_len, stride, col, val, diag, x, b, r, p, pre, self.sums)
+        return self._sums(3)
+
+    def matvec_dot(self, row_base, row_len, stride, col, val, diag, p, q):
+        self._clear()
+        k_matvec_dot[_blocks(p.shape[0]), TPB](row_base, row_len, stride, col, val, diag, p, q, self.sums)
+        return self._sums(1)[0]
+
+    def update(self, x, r, p, q, diag, alpha, pre):
+        self._clear()
+        k_update[_blocks(x.shape[0]), TPB](x, r, p, q, diag, alpha, pre, self.sums)
+        return self._sums(2)
+
+    def direction(self, p, r, diag, beta, pre):
+        k_direction[_blocks(p.shape[0]), TPB](p, r, diag, beta, pre)
+
+    def zero(self, x):
+        k_zero[_blocks(x.shape[0]), TPB](x)
+
+
+class CudaState:
+    """Device arrays of a run (names as in the CPU state)."""
+
+
+class CudaBackend:
+    """One GPU (numba-cuda); float64 or float32 storage (sums and reductions in float64)."""
+
+    name = "cuda"
+
+    def __init__(self, precision="float64"):
+        if precision not in ("float64", "float32"):
+            raise ValueError(f"unknown precision {precision!r}")
+        self.precision = precision
+        self.dtype = np.float64 if precision == "float64" else np.float32
+        self.pcg = CudaPcgKernels()
+        self.stats = cuda.device_array(4, dtype=np.float64)
+        self.device_name = "CUDA simulator" if SIM else cuda.get_current_device().name
+        if isinstance(self.device_name, bytes):
+            self.device_name = self.device_name.decode()
+
+    # -------------------------------------------------------------- memory
+    def upload(self, particles: ParticleSet, params, grid, domain) -> CudaState:
+        s = CudaState()
+        n = particles.n
+        f = self.dtype
+        s.n, s.params, s.grid, s.domain = n, params, grid, domain
+        s.pos = cuda.to_device(particles.pos.astype(f))
+        s.vel = cuda.to_device(particles.vel.astype(f))
+        s.pressure = cuda.to_device(particles.pressure.astype(f))
+        s.ndens = cuda.to_device(particles.number_density.astype(f))
+        s.ptype = cuda.to_device(particles.ptype)
+        s.id = cuda.to_device(particles.id)
+        s.pos_star = cuda.to_device(particles.pos.astype(f))
+        s.vel_star = cuda.device_array((3, n), dtype=f)
+        s.vel_tmp = cuda.device_array((3, n), dtype=f)
+        s.bc = cuda.to_device(np.full(n, op.EXCLUDED, dtype=np.uint8))
+        s.b = cuda.device_array(n, dtype=f)
+        s.diag = cuda.to_device(np.ones(n, dtype=f))
+        s.row_len = cuda.to_device(np.zeros(n, dtype=np.uint32))
+        s.work = tuple(cuda.device_array(n, dtype=f) for _ in range(3))
+        s.nbr_base = cuda.to_device(np.arange(n, dtype=np.uint32))
+        s.nbr_count = cuda.device_array(n, dtype=np.uint32)
+        s.stride = n
+        s.cell = cuda.device_array(n, dtype=np.uint32)
+        s.sorted_idx = cuda.device_array(n, dtype=np.uint32)
+        ncells = grid.ncells
+        s.cell_counts = cuda.device_array(ncells + 2, dtype=np.uint32)
+        s.cell_start = cuda.device_array(ncells + 2, dtype=np.uint32)
+        s.fill = cuda.device_array(ncells + 2, dtype=np.uint32)
+        s.overflow = cuda.device_array(1, dtype=np.int64)
+        # capacity: lattice neighbours within the search radius, with room for compression
+        r = params.search_radius / params.l0
+        lattice = (4.0 / 3.0 * math.pi * r**3) if params.dim == 3 else math.pi * r * r
+        s.capacity = int(lattice * 1.6) + 8
+        self._alloc_lists(s)
+        s.have_sort = False
+        return s
+
+    def _alloc_lists(self, s):
+        m = s.capacity * s.n
+        s.nbr = cuda.device_array(m, dtype=np.uint32)
+        s.col = cuda.device_array(m, dtype=np.uint32)
+        s.val = cuda.device_array(m, dtype=self.dtype)
+
+    def download(self, s) -> ParticleSet:
+        p = ParticleSet(pos=s.pos.copy_to_host().astype(np.float64), vel=s.vel.copy_to_host().astype(np.float64),
+                        pressure=s.pressure.copy_to_host().astype(np.float64),
+                        number_density=s.ndens.copy_to_host().astype(np.float64),
+                        ptype=s.ptype.copy_to_host(), free_surface=None, id=s.id.copy_to_host())
+        p.free_surface = (s.bc.copy_to_host() == op.SURFACE).astype(np.uint8)
+        return p
+
+    # -------------------------------------------------------------- stages
+    def build_neighbours(self, s, reorder=False, at_star=False):
+        pm, g = s.params, s.grid
+        if reorder and s.have_sort:
+            self._reorder(s)
+        pos = s.pos_star if at_star else s.pos
+        ox, oy, oz = g.origin
+        nx, ny, nz = g.shape
+        inv_w = 1.0 / g.width
+        nb_, ncells = _blocks(s.n), g.ncells
+        s.cell_counts.copy_to_device(np.zeros(ncells + 2, dtype=np.uint32))
+        k_cell_count[nb_, TPB](pos, s.ptype, ox, oy, oz, inv_w, nx, ny, nz, s.cell, s.cell_counts)
+        k_exclusive_scan[1, SCAN_THREADS](s.cell_counts, s.cell_start, ncells + 1)
+        s.fill.copy_to_device(s.cell_start)
+        k_cell_scatter[nb_, TPB](s.cell, s.fill, s.sorted_idx)
+        k_sort_cells[_blocks(ncells + 1), TPB](s.cell_start, s.sorted_idx, ncells)
+        s.have_sort = True
+        r2 = pm.search_radius ** 2
+        while True:
+            s.overflow.copy_to_device(np.zeros(1, dtype=np.int64))
+            k_neighbours[nb_, TPB](pos, s.ptype, s.cell_start, s.sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2,
+                                   s.nbr, s.nbr_count, s.capacity, s.overflow)
+            need = int(s.overflow.copy_to_host()[0])
+            if need == 0:
+                break
+            s.capacity = int(need * 1.25) + 4
+            self._alloc_lists(s)
+
+    def _reorder(self, s):
+        order = s.sorted_idx
+        nb_ = _blocks(s.n)
+        for name in ("pos", "vel", "pos_star"):
+            src = getattr(s, name)
+            dst = cuda.device_array_like(src)
+            k_gather3[nb_, TPB](src, dst, order)
+            setattr(s, name, dst)
+        for name in ("pressure", "ndens", "ptype", "id", "bc", "b", "diag", "row_len"):
+            src = getattr(s, name)
+            dst = cuda.device_array_like(src)
+            k_gather[nb_, TPB](src, dst, order)
+            setattr(s, name, dst)
+
+    def _nbr(self, s):
+        return s.nbr, s.nbr_base, s.nbr_count, s.stride
+
+    def viscosity_and_gravity(self, s):
+        pm = s.params
+        gx, gy, gz = pm.gravity
+        k_viscosity_gravity[_blocks(s.n), TPB](s.pos, s.vel, s.ptype, *self._nbr(s), pm.re_lap, pm.lap_coef,
+                                                 pm.nu, pm.dt, gx, gy, gz, s.vel_star)
+
+    def _stats(self, s, pos_a, pos_b, vel):
+        self.stats.copy_to_device(np.zeros(4))
+        k_fluid_stats[_blocks(s.n), TPB](pos_a, pos_b, vel, s.ptype, s.bc, self.stats)
+        h = self.stats.copy_to_host()
+        return math.sqrt(h[0]), math.sqrt(h[1]), int(round(h[2]))
+
+    def predict_positions(self, s) -> float:
+        pm = s.params
+        nb_ = _blocks(s.n)
+        k_move[nb_, TPB](s.pos, s.vel_star, s.ptype, pm.dt, s.pos_star)
+        if pm.collision:
+            k_collision[nb_, TPB](s.pos_star, s.vel_star, s.ptype, *self._nbr(s), pm.collision_dist,
+                                  pm.restitution, s.vel_tmp)
+            k_collision_move[nb_, TPB](s.pos_star, s.vel_star, s.vel_tmp, pm.dt)
+            s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
+        return self._stats(s, s.pos_star, s.pos, s.vel_star)[1]
+
+    def number_density_and_free_surface(self, s, at_star=True):
+        pm = s.params
+        pos = s.pos_star if at_star else s.pos
+        k_number_density_and_surface[_blocks(s.n), TPB](pos, s.ptype, *self._nbr(s), pm.re_n, pm.consts.n0,
+                                                         pm.d_over_n0, pm.low, pm.high, pm.alpha_f0, s.ndens, s.bc)
+
+    def assemble_pressure_equation(self, s):
+        pm = s.params
+        k_ppe_system[_blocks(s.n), TPB](s.pos_star, s.vel_star, s.ptype, s.bc, s.ndens, *self._nbr(s), pm.re_n,
+                                        pm.d_over_n0, pm.consts.n0, pm.gamma, pm.rho, pm.dt, pm.re_lap,
+                                        pm.lap_coef, s.b, s.row_len, s.col, s.val, s.diag)
+
+    def solve_pressure(self, s):
+        pm = s.params
+        nb_ = _blocks(s.n)
+        k_clip_and_zero[nb_, TPB](s.pressure, s.bc, False)
+        matrix = (s.nbr_base, s.row_len, s.stride, s.col, s.val, s.diag)
+        it, res = solve_pcg(self.pcg, matrix, s.b, s.pressure, pm.tol, pm.max_iter, pm.precondition, s.work)
+        k_clip_and_zero[nb_, TPB](s.pressure, s.bc, pm.clip)
+        return it, res
+
+    def correct_velocity_and_position(self, s):
+        pm = s.params
+        nb_ = _blocks(s.n)
+        k_gradient_correction[nb_, TPB](s.pos_star, s.vel_star, s.pressure, s.ptype, *self._nbr(s), pm.re_n,
+                                        pm.d_over_n0, pm.gradient_form, pm.dt, pm.rho, s.vel)
+        k_move[nb_, TPB](s.pos, s.vel, s.ptype, pm.dt, s.pos_star)
+        s.pos, s.pos_star = s.pos_star, s.pos
+        vmax, _, surf = self._stats(s, s.pos, s.pos, s.vel)
+        return vmax, surf
+
+    def remove_escaped_particles(self, s) -> int:
+        lo, hi = s.domain.lo, s.domain.hi
+        self.stats.copy_to_device(np.zeros(4))
+        k_remove_escaped[_blocks(s.n), TPB](s.pos, s.vel, s.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], self.stats)
+        return int(round(self.stats.copy_to_host()[0]))
+
+    def initial_state(self, s):
+        self.build_neighbours(s)
+        s.pos_star.copy_to_device(s.pos)
+        self.number_density_and_free_surface(s)

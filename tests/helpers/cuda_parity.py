@@ -1,0 +1,82 @@
+"""Run a tiny case on the CPU and on the CUDA backend for a few steps; print the differences as JSON.
+
+Run with NUMBA_ENABLE_CUDASIM=1 (no GPU needed) or on a real GPU.
+    python tests/helpers/cuda_parity.py DIM STEPS [PRECISION]
+"""
+
+import json
+import sys
+
+import numpy as np
+from numba import cuda
+
+from mpsflow.backend_cuda import TPB, block_max_shared, block_sum_shared
+from mpsflow.config import validate
+from mpsflow.run import make_simulation
+
+
+def tiny_case(dim: int):
+    if dim == 2:
+        return validate({
+            "case": {"dimension": 2, "spacing": 0.01, "name": "parity2d"},
+            "time": {"dt": 0.0005, "end_time": 0.01},
+            "method": {"reorder_interval": 2},
+            "tank": {"inner_min": [0.0, 0.0], "inner_max": [0.12, 0.12]},
+            "fluid": [{"min": [0.0, 0.0], "max": [0.05, 0.08]}],
+        })
+    return validate({
+        "case": {"dimension": 3, "spacing": 0.01, "name": "parity3d"},
+        "time": {"dt": 0.0005, "end_time": 0.01},
+        "method": {"reorder_interval": 2},
+        "tank": {"inner_min": [0.0, 0.0, 0.0], "inner_max": [0.05, 0.04, 0.05]},
+        "fluid": [{"min": [0.0, 0.0, 0.0], "max": [0.04, 0.04, 0.04]}],
+    })
+
+
+def main():
+    if sys.argv[1] == "reductions":
+        print(json.dumps(check_block_reductions()))
+        return
+    dim, steps = int(sys.argv[1]), int(sys.argv[2])
+    precision = sys.argv[3] if len(sys.argv) > 3 else "float64"
+    case = tiny_case(dim)
+    out = {}
+    results = {}
+    for device in ("cpu", "cuda"):
+        sim = make_simulation(case, device=device, precision=precision if device == "cuda" else "float64")
+        its = []
+        for _ in range(steps):
+            its.append(sim.step().ppe_iterations)
+        p = sim.fetch()
+        o = np.argsort(p.id)
+        results[device] = (p.pos[:, o], p.vel[:, o], p.pressure[o], p.ptype[o], its, sim.backend.name)
+    (pc, vc, prc, tc, itc, _), (pg, vg, prg, tg, itg, name) = results["cpu"], results["cuda"]
+    out = {
+        "particles": int(pc.shape[1]), "steps": steps, "backend": name, "precision": precision,
+        "max_abs_pos": float(np.abs(pc - pg).max()), "max_abs_vel": float(np.abs(vc - vg).max()),
+        "max_abs_p": float(np.abs(prc - prg).max()), "p_scale": float(np.abs(prc).max()),
+        "v_scale": float(np.abs(vc).max()), "types_equal": bool(np.array_equal(tc, tg)),
+        "ppe_iterations_cpu": itc, "ppe_iterations_cuda": itg,
+    }
+    print(json.dumps(out))
+
+
+@cuda.jit
+def _reduce_kernel(x, out):
+    i = cuda.grid(1)
+    v = x[i] if i < x.shape[0] else 0.0
+    block_sum_shared(v, out, 0)
+    block_max_shared(v, out, 1)
+
+
+def check_block_reductions():
+    """The shared-memory block reductions used on real GPUs, run here in the simulator."""
+    x = np.random.default_rng(0).uniform(0, 1, 3 * TPB - 5)
+    out = cuda.to_device(np.zeros(2))
+    _reduce_kernel[3, TPB](cuda.to_device(x), out)
+    s, m = out.copy_to_host()
+    return {"sum_error": abs(s - x.sum()), "max_error": abs(m - x.max())}
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,79 @@
+"""CUDA path against the CPU path, without a GPU: Numba's CUDA simulator (NUMBA_ENABLE_CUDASIM=1).
+
+The simulator runs every CUDA thread as a Python thread, so the cases are tiny (a few hundred
+particles) and short. Tolerances: float64 differs from the CPU only through the order of the
+atomic block sums in the PCG dot products (positions within 1e-9 m, velocities 1e-7 m/s,
+pressure 1e-6 of its maximum); float32 storage within 1e-4 relative.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("numba.cuda")
+
+HELPER = Path(__file__).parent / "helpers" / "cuda_parity.py"
+
+
+def _run(*args):
+    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
+    r = subprocess.run([sys.executable, str(HELPER), *map(str, args)], env=env,
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("dim,steps", [(2, 3), (3, 3)])
+def test_cuda_simulator_matches_cpu_float64(dim, steps):
+    d = _run(dim, steps)
+    print(d)
+    assert d["backend"] == "cuda" and d["types_equal"]
+    assert d["max_abs_pos"] <= 1e-9
+    assert d["max_abs_vel"] <= 1e-7
+    assert d["p_scale"] > 10.0  # the PPE had inner particles: pressure was really compared
+    assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
+
+
+def test_cuda_simulator_float32_close_to_cpu():
+    d = _run(2, 2, "float32")
+    print(d)
+    assert d["max_abs_pos"] <= 1e-6
+    assert d["max_abs_vel"] <= 1e-4 * max(d["v_scale"], 1e-3) + 1e-6
+    assert d["max_abs_p"] <= 1e-3 * d["p_scale"]
+
+
+def test_shared_memory_block_reductions():
+    """Real GPUs reduce in shared memory (the simulator's runs use plain atomics, faster there)."""
+    d = _run("reductions")
+    assert d["sum_error"] < 1e-12 and d["max_error"] == 0.0
+
+
+def test_cli_run_device_cuda_under_simulator(tmp_path):
+    case = tmp_path / "tiny.toml"
+    case.write_text("""
+[case]
+dimension = 2
+spacing = 0.01
+[time]
+dt = 0.0005
+end_time = 0.001
+[tank]
+inner_min = [0.0, 0.0]
+inner_max = [0.12, 0.12]
+[[fluid]]
+min = [0.0, 0.0]
+max = [0.05, 0.08]
+""")
+    out = tmp_path / "out"
+    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
+    r = subprocess.run([sys.executable, "-m", "mpsflow.cli", "run", str(case), "--out", str(out), "--device", "auto",
+                        "--no-progress"], env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "device: cuda" in r.stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["device"] == "cuda" and s["steps"] == 2 and s["ppe_iterations_mean"] > 0
+    assert (out / "particles.pvd").exists()
