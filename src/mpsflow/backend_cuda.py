@@ -572,6 +572,14 @@ class CudaBackend:
         k_remove_escaped[_blocks(s.n), TPB](s.pos, s.vel, s.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], self.stats)
         return int(round(self.stats.copy_to_host()[0]))
 
+    def cell_order(self, s):
+        return s.sorted_idx.copy_to_host() if s.have_sort else None
+
+    def set_cell_order(self, s, order):
+        if order is not None:
+            s.sorted_idx = cuda.to_device(np.ascontiguousarray(order, dtype=np.uint32))
+            s.have_sort = True
+
     def initial_state(self, s):
         self.build_neighbours(s)
         s.pos_star.copy_to_device(s.pos)

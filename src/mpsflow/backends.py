@@ -160,6 +160,12 @@ class CpuBackend:
         k.remove_escaped(s.p.pos, s.p.vel, s.p.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2])
         return int(np.count_nonzero(s.p.ptype == GHOST))
 
+    def cell_order(self, s: CpuState):
+        return s.sorted_idx
+
+    def set_cell_order(self, s: CpuState, order):
+        s.sorted_idx = order
+
     def initial_state(self, s: CpuState):
         self.build_neighbours(s)
         s.pos_star[:] = s.p.pos

@@ -17,8 +17,10 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="simulate a case file", description=(
         "Simulate CASE.toml and write DIR/particles.pvd (+ DIR/vtk/*.vtu), DIR/probes.csv, "
         "DIR/summary.json, DIR/case.toml (the case as run) and DIR/log.txt."))
-    r.add_argument("case", help="case file (TOML)")
-    r.add_argument("--out", required=True, help="output folder (must be new or empty unless --overwrite)")
+    r.add_argument("case", nargs="?", help="case file (TOML); not needed with --resume")
+    r.add_argument("--out", help="output folder (must be new or empty unless --overwrite)")
+    r.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint "
+                   "(--steps / --end-time count from the run's start)")
     lim = r.add_mutually_exclusive_group()
     lim.add_argument("--steps", type=int, help="number of time steps (0: build particles, write summary.json, stop)")
     lim.add_argument("--end-time", type=float, help="simulated end time [s] (default: the case's time.end_time)")
@@ -31,6 +33,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a case value, e.g. --set method.gamma=0.02 --set time.dt=5e-4 (repeatable)")
     r.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    b = sub.add_parser("bench", help="the paper's CPU-vs-GPU timing table on this hardware",
+                       description="Time a case on one core, all cores and the GPU; print the paper's Table 3 "
+                                   "beside it (Markdown) and write JSON.")
+    from .bench import add_arguments
+
+    add_arguments(b)
     return ap
 
 
@@ -38,25 +46,42 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "run":
         return _run(args)
+    if args.command == "bench":
+        from .bench import run_bench
+
+        return run_bench(args)
     return 2
 
 
 def _run(args) -> int:
-    from .run import RunError, run_case
+    from .run import Interrupted, RunError, Unstable, run_case
 
     overrides = list(args.set)
     if args.output_interval is not None:
         overrides.append(f"time.output_interval={args.output_interval!r}")
     try:
-        case = load_case(args.case, overrides=overrides, spacing=args.spacing)
+        if args.resume:
+            if args.case or overrides or args.spacing:
+                raise RunError("--resume DIR continues the run as it was set up: give no case, --set or --spacing")
+            case, out = None, args.resume
+        else:
+            if not args.case or not args.out:
+                raise RunError("give a case file and --out DIR (or --resume DIR)")
+            case, out = load_case(args.case, overrides=overrides, spacing=args.spacing), args.out
         if args.steps is not None and args.steps < 0:
             raise CaseError(f"{args.case}: [--steps] must be >= 0, got {args.steps}")
-        run_case(case, args.out, steps=args.steps, end_time=args.end_time, device=args.device,
+        run_case(case, out, steps=args.steps, end_time=args.end_time, device=args.device,
                  precision=args.precision, threads=args.threads, progress=not args.no_progress,
-                 overwrite=args.overwrite)
+                 overwrite=args.overwrite, resume=bool(args.resume))
     except CaseError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except Unstable as e:
+        print(f"error: unstable: {e}", file=sys.stderr)
+        return 4
+    except Interrupted as e:
+        print(f"stopped: {e}", file=sys.stderr)
+        return 128 + int(e.signum)
     except RunError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3

@@ -75,7 +75,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "re_laplacian": Key("float", None, "radius of the Laplacian (viscosity and PPE), in l0; default 3.1 in 2D, 2.1 in 3D (SPEC eq. 6)"),
         "surface_low": Key("float", 0.80, "n* <= surface_low n0: free surface (SPEC eq. 8)", _fraction),
         "surface_high": Key("float", 0.97, "n* >= surface_high n0: interior (SPEC §3)", _fraction),
-        "surface_alpha": Key("float", 0.9, "alpha = surface_alpha |F0| (SPEC eq. 10)", _positive),
+        "surface_alpha": Key("float", 0.9, "alpha = surface_alpha * abs(F0) (SPEC eq. 10)", _positive),
         "pressure_gradient": Key("choice", "symmetric", "gradient model: 'symmetric' (P_j + P_i), SPEC eq. 5, the paper's; 'minimum' (P_j - P_min), Koshizuka & Oka", choices=("symmetric", "minimum")),
         "gamma": Key("float", 0.01, "weight of the number-density part of the mixed PPE source (SPEC eq. 13)", _gamma),
         "solver": Key("choice", "jacobi_cg", "linear solver of the PPE", choices=("jacobi_cg", "cg")),
@@ -85,7 +85,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "collision": Key("bool", True, "MPS collision model (fluid particles closer than collision_distance)"),
         "collision_distance": Key("float", 0.5, "collision distance, in l0", _fraction),
         "restitution": Key("float", 0.2, "coefficient of restitution of the collision model", _gamma),
-        "courant_max": Key("float", 0.2, "largest Courant number |V| dt / l0 the neighbour list is built for", _positive),
+        "courant_max": Key("float", 0.2, "largest Courant number abs(V) dt / l0 the neighbour list is built for", _positive),
+        "courant_limit": Key("float", 0.5, "a step whose Courant number max abs(V) dt / l0 exceeds this stops the run as unstable", _positive),
+        "speed_limit": Key("float", None, "a fluid speed above this [m/s] stops the run as unstable; default 4 sqrt(2 g H), H = highest fluid above the floor"),
         "reorder_interval": Key("int", 20, "steps between reorderings of particles by cell (memory locality); 0: never", _non_negative),
     },
     "walls": {
@@ -97,6 +99,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "end_time": Key("float", REQUIRED, "simulated end time [s]", _positive),
         "output_interval": Key("float", None, "simulated time between particle outputs [s]; default end_time / 20"),
         "probe_interval": Key("float", None, "simulated time between probe samples [s]; default 10 dt"),
+        "checkpoint_interval": Key("float", None, "simulated time between checkpoints [s]; default end_time / 10"),
+        "checkpoint_keep": Key("int", 2, "number of most recent checkpoints kept", _positive),
     },
     "tank": {
         "inner_min": Key("vec", REQUIRED, "lower corner of the tank's inside [m]"),
@@ -256,6 +260,12 @@ def _derived_defaults(data, dim):
         tim["output_interval"] = tim["end_time"] / 20.0
     if tim["probe_interval"] is None:
         tim["probe_interval"] = 10.0 * tim["dt"]
+    if tim["checkpoint_interval"] is None:
+        tim["checkpoint_interval"] = tim["end_time"] / 10.0
+    if meth["speed_limit"] is None and data["fluid"]:
+        g = math.sqrt(sum(x * x for x in phys["gravity"]))
+        h = max(b["max"][dim - 1] for b in data["fluid"]) - data["tank"]["inner_min"][dim - 1]
+        meth["speed_limit"] = 4.0 * math.sqrt(2.0 * max(g, 1e-12) * max(h, 1e-12))
 
 
 def _check_consistency(case: Case):
@@ -263,9 +273,11 @@ def _check_consistency(case: Case):
     why = _ratio_radius(d["method"]["re_laplacian"])
     if why:
         raise _err(p, "method.re_laplacian", f"{why}, got {d['method']['re_laplacian']!r}")
+    if d["method"]["speed_limit"] <= 0:
+        raise _err(p, "method.speed_limit", f"must be > 0, got {d['method']['speed_limit']!r}")
     if d["method"]["surface_low"] >= d["method"]["surface_high"]:
         raise _err(p, "method.surface_low", "must be below method.surface_high")
-    for k in ("output_interval", "probe_interval"):
+    for k in ("output_interval", "probe_interval", "checkpoint_interval"):
         if d["time"][k] <= 0:
             raise _err(p, f"time.{k}", f"must be > 0, got {d['time'][k]!r}")
     if d["time"]["dt"] > d["time"]["end_time"]:

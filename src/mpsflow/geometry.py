@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from .config import Case, CaseError
 from .particles import DUMMY, FLUID, WALL, ParticleSet
@@ -48,13 +47,26 @@ def _inside(lat: Lattice, lo, hi) -> np.ndarray:
     return out
 
 
+def _dilate(mask: np.ndarray) -> np.ndarray:
+    """One step of dilation with the full 3×3(×3) neighbourhood (Chebyshev distance 1)."""
+    out = mask.copy()
+    for axis in range(mask.ndim):
+        grown = out.copy()
+        lo = [slice(None)] * mask.ndim
+        hi = [slice(None)] * mask.ndim
+        lo[axis], hi[axis] = slice(1, None), slice(None, -1)
+        grown[tuple(lo)] |= out[tuple(hi)]
+        grown[tuple(hi)] |= out[tuple(lo)]
+        out = grown
+    return out
+
+
 def classify_solid(open_mask: np.ndarray, wall_layers: int, dummy_layers: int) -> np.ndarray:
     """Layer depth of every point: 0 open or too deep, k >= 1 the k-th solid layer."""
-    struct = np.ones((3,) * open_mask.ndim, dtype=bool)
     depth = np.zeros(open_mask.shape, dtype=np.int8)
     reached = open_mask.copy()
     for k in range(1, wall_layers + dummy_layers + 1):
-        grown = ndimage.binary_dilation(reached, structure=struct)
+        grown = _dilate(reached)
         depth[grown & ~reached] = k
         reached = grown
     return depth

@@ -1,4 +1,5 @@
-"""A whole run: build the particles, step to the end, write outputs, probes and the summary."""
+"""A whole run: build (or restore) the particles, step to the end, write outputs, probes,
+checkpoints and the summary; stop cleanly on a signal or when the simulation goes unstable."""
 
 from __future__ import annotations
 
@@ -6,39 +7,67 @@ import json
 import math
 import platform
 import shutil
+import signal
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .config import Case
+from . import __version__, checkpoint
+from .config import Case, load_case
 from .geometry import build_tank
 from .output import RunWriter, atomic_write
+from .particles import FLUID
 from .probes import Probes
 from .timestep import STAGES, Simulation
 
 
 class RunError(RuntimeError):
-    """A run could not start or had to stop (bad output folder, unstable simulation)."""
+    """A run could not start (bad output folder, nothing to resume)."""
+
+
+class Unstable(RuntimeError):
+    """The simulation went unstable; the message names step, time, particle and cause."""
+
+
+class Interrupted(RuntimeError):
+    """SIGINT/SIGTERM: the run stopped after a checkpoint."""
+
+    def __init__(self, msg, signum):
+        super().__init__(msg)
+        self.signum = signum
 
 
 def prepare_out_dir(out: Path, overwrite: bool) -> None:
     out = Path(out)
     if out.exists() and any(out.iterdir()):
         if not overwrite:
-            raise RunError(f"{out}: output folder exists and is not empty; pass --overwrite to replace it")
+            raise RunError(f"{out}: output folder exists and is not empty; pass --overwrite to replace it "
+                           "(or --resume to continue the run in it)")
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
 
 
+def cpu_model() -> str:
+    """The CPU's model name (Linux /proc/cpuinfo), else what platform knows."""
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def machine_info() -> dict:
+    import os
+
     import numba
 
     return {"python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__,
-            "machine": platform.machine(), "processor": platform.processor() or platform.machine(),
-            "cpus": __import__("os").cpu_count(), "platform": platform.platform()}
+            "machine": platform.machine(), "cpu": cpu_model(), "cpus": os.cpu_count(),
+            "platform": platform.platform()}
 
 
 def make_simulation(case: Case, device: str = "cpu", precision: str = "float64") -> Simulation:
@@ -51,30 +80,68 @@ def make_simulation(case: Case, device: str = "cpu", precision: str = "float64")
     return sim
 
 
-def run_case(case: Case, out: Path, steps: int | None = None, end_time: float | None = None,
+def check_stability(sim: Simulation, st) -> None:
+    """Raise :class:`Unstable` on NaN/Inf, a speed or Courant number over its limit, or a PPE that
+    did not converge within its iteration cap."""
+    pm, m = sim.params, sim.case.method
+    cause = None
+    if not (math.isfinite(st.max_speed) and math.isfinite(st.ppe_residual)):
+        cause = "non-finite velocity or pressure (NaN/Inf)"
+    elif st.max_speed > m["speed_limit"]:
+        cause = f"speed {st.max_speed:.3g} m/s above method.speed_limit = {m['speed_limit']:.3g} m/s"
+    elif st.courant > m["courant_limit"]:
+        cause = (f"Courant number {st.courant:.3g} above method.courant_limit = {m['courant_limit']:g} "
+                 f"(reduce time.dt)")
+    elif st.ppe_iterations >= pm.max_iter and st.ppe_residual > pm.tol:
+        cause = (f"PPE not converged in {pm.max_iter} iterations (relative residual {st.ppe_residual:.2e} "
+                 f"> {pm.tol:g})")
+    if cause is None:
+        return
+    p = sim.fetch()
+    speed = np.sqrt((p.vel ** 2).sum(axis=0))
+    speed[p.ptype != FLUID] = 0.0
+    speed[~np.isfinite(speed)] = np.inf
+    k = int(np.argmax(speed))
+    raise Unstable(f"step {st.step} (t = {st.time:.6g} s): {cause}; fastest particle id {int(p.id[k])} at "
+                   f"({', '.join(f'{x:.4g}' for x in p.pos[:sim.case.dim, k])}) m, |V| = {speed[k]:.4g} m/s")
+
+
+def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: float | None = None,
              device: str = "cpu", precision: str = "float64", threads: int | None = None,
-             progress: bool = True, overwrite: bool = False, log=print) -> dict:
-    """Simulate ``case`` and write its outputs under ``out``. Returns the summary dict."""
+             progress: bool = True, overwrite: bool = False, resume: bool = False, log=print) -> dict:
+    """Simulate ``case`` (or resume the run in ``out``) and write its outputs. Returns the summary.
+
+    ``steps`` / ``end_time`` limit the run, counted from t = 0 of the run (also when resuming).
+    """
     import numba
 
     from .backends import make_backend
 
     if threads:
         numba.set_num_threads(int(threads))
-    backend = make_backend(device, precision)
-    particles, domain = build_tank(case)  # validation of geometry happens before anything is written
     out = Path(out)
-    prepare_out_dir(out, overwrite)
-    atomic_write(out / "case.toml", f"# case as run (from {case.path}; overrides: {case.overrides})\n" + case.to_toml())
+    restored = None
+    if resume:
+        ck = checkpoint.latest(out)
+        if ck is None or not (out / "case.toml").exists():
+            raise RunError(f"{out}: nothing to resume (no checkpoints/ or case.toml); start it with mpsflow run CASE --out {out}")
+        case = load_case(out / "case.toml")
+        restored = checkpoint.load(ck)
+        log(f"resuming {out} from {ck.name} (step {restored[2]['step']}, t = {restored[2]['time']:.6g} s)")
+    backend = make_backend(device, precision)
+    particles, domain = build_tank(case)  # validates the geometry before anything is written
+    if not resume:
+        prepare_out_dir(out, overwrite)
+        atomic_write(out / "case.toml", f"# case as run (from {case.path}; overrides: {case.overrides})\n" + case.to_toml())
     counts = particles.counts()
     summary = {
-        "case": case.case["name"], "version": __version__, "device": backend.name, "precision": precision,
-        "threads": numba.get_num_threads(),
+        "case": case.case["name"], "version": __version__, "device": backend.name,
+        "device_name": getattr(backend, "device_name", None) or cpu_model(),
+        "precision": precision, "threads": numba.get_num_threads(),
         "particles": {k: counts[k] for k in ("fluid", "wall", "dummy", "total")},
-        "steps": 0, "sim_time": 0.0, "wall_time_s": 0.0, "us_per_particle_step": None,
+        "status": "built", "steps": 0, "sim_time": 0.0, "wall_time_s": 0.0, "us_per_particle_step": None,
         "ppe_iterations_mean": None, "lost_particles": 0, "machine": machine_info(),
     }
-    summary["device_name"] = getattr(backend, "device_name", platform.processor() or platform.machine())
     log(f"device: {backend.name} ({summary['device_name']}), precision {precision}, threads {summary['threads']}")
     log(f"{case.case['name']}: {counts['fluid']:,} fluid, {counts['wall']:,} wall, {counts['dummy']:,} dummy, "
         f"{counts['total']:,} total particles (l0 = {case.l0:g} m)")
@@ -83,75 +150,131 @@ def run_case(case: Case, out: Path, steps: int | None = None, end_time: float | 
     if steps is None:
         t_end = end_time if end_time is not None else case.time["end_time"]
         steps = int(math.floor(t_end / dt + 0.5))
-    if steps == 0:
+    if steps == 0 and not resume:
         writer.write_summary(summary)
         return summary
 
-    sim = Simulation(case, particles, domain, backend=backend)
-    sim.initialise_pressure()
+    if restored is None:
+        sim = Simulation(case, particles, domain, backend=backend)
+        sim.initialise_pressure()
+    else:
+        p, order, meta = restored
+        sim = Simulation(case, p, domain, backend=backend)
+        sim.backend.set_cell_order(sim.state, order)
+        sim.step_count, sim.time = int(meta["step"]), float(meta["time"])
     probes = Probes(case, sim.params.consts.n0)
     writer.probe_names = probes.names
-    host = sim.fetch()
-    writer.write_particles(host, 0.0)
-    if probes.names:
-        writer.add_probe_row(0.0, probes.sample(host))
-    out_dt, probe_dt = case.time["output_interval"], case.time["probe_interval"]
-    next_out, next_probe = out_dt, probe_dt
+    t_out, t_probe, t_ckpt = (case.time[k] for k in ("output_interval", "probe_interval", "checkpoint_interval"))
+    if restored is None:
+        host = sim.fetch()
+        writer.write_particles(host, 0.0)
+        if probes.names:
+            writer.add_probe_row(0.0, probes.sample(host))
+        next_out, next_probe, next_ckpt = t_out, t_probe, t_ckpt
+    else:
+        meta = restored[2]
+        writer.frames = [tuple(f) for f in meta["frames"]]
+        writer.probe_rows = meta["probe_rows"]
+        next_out, next_probe, next_ckpt = meta["next_out"], meta["next_probe"], meta["next_ckpt"]
+
+    def book():
+        return {"frames": writer.frames, "probe_rows": writer.probe_rows, "probe_names": writer.probe_names,
+                "probe_width": 1 + len(writer.probe_names), "next_out": next_out, "next_probe": next_probe,
+                "next_ckpt": next_ckpt}
+
+    def save_checkpoint():
+        host = sim.fetch()
+        checkpoint.save(out, host, sim.backend.cell_order(sim.state), sim.step_count, sim.time, book(),
+                        case.time["checkpoint_keep"])
+
+    stop = {"signal": None}
+
+    def on_signal(signum, frame):
+        stop["signal"] = signum
+
+    old_handlers = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     iters = []
-    logf = open(out / "log.txt", "w")
-    logf.write(f"mpsflow {__version__} {case.case['name']} device={backend.name} threads={summary['threads']}\n")
+    first_step = sim.step_count
+    todo = max(0, steps - sim.step_count)
+    logf = open(out / "log.txt", "a")
+    logf.write(f"mpsflow {__version__} {case.case['name']} device={backend.name} threads={summary['threads']} "
+               f"{'resume at step ' + str(sim.step_count) if resume else 'start'}\n")
     bar = None
-    if progress:
+    if progress and todo:
         from tqdm import tqdm
 
-        bar = tqdm(total=steps, unit="step", dynamic_ncols=True, file=sys.stderr)
+        bar = tqdm(total=steps, initial=sim.step_count, unit="step", dynamic_ncols=True, file=sys.stderr)
     t_start = time.perf_counter()
     t_first = None
+    status = "finished"
     try:
-        for n in range(steps):
+        for n in range(todo):
             st = sim.step()
             if n == 0:
-                t_first = time.perf_counter()  # step 1 carries JIT compilation: timed apart
+                t_first = time.perf_counter()  # the first step carries JIT compilation: timed apart
             iters.append(st.ppe_iterations)
-            if not math.isfinite(st.max_speed):
-                raise RunError(f"step {st.step} (t = {st.time:.6g} s): non-finite velocity; the run is unstable")
+            check_stability(sim, st)
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix_str(f"t={st.time:.4f}s ppe={st.ppe_iterations} C={st.courant:.3f}", refresh=False)
-            due_out = st.time >= next_out - 0.5 * dt or n == steps - 1
-            due_probe = probes.names and (st.time >= next_probe - 0.5 * dt or n == steps - 1)
+            last = n == todo - 1
+            due_out = st.time >= next_out - 0.5 * dt or last
+            due_probe = bool(probes.names) and st.time >= next_probe - 0.5 * dt
             if due_out or due_probe:
                 host = sim.fetch()
                 if due_probe:
                     writer.add_probe_row(st.time, probes.sample(host))
                     while next_probe <= st.time + 0.5 * dt:
-                        next_probe += probe_dt
+                        next_probe += t_probe
                 if due_out:
                     writer.write_particles(host, st.time)
                     writer.write_probes()
                     while next_out <= st.time + 0.5 * dt:
-                        next_out += out_dt
+                        next_out += t_out
                     logf.write(json.dumps(st.__dict__) + "\n")
                     logf.flush()
+            if st.time >= next_ckpt - 0.5 * dt or last or stop["signal"] is not None:
+                while next_ckpt <= st.time + 0.5 * dt:
+                    next_ckpt += t_ckpt
+                save_checkpoint()
+            if stop["signal"] is not None:
+                status = "interrupted"
+                break
+    except Unstable as e:
+        status = "unstable"
+        summary["error"] = str(e)
+        logf.write(f"UNSTABLE: {e}\n")
     finally:
+        for sig, h in old_handlers.items():
+            signal.signal(sig, h)
         if bar is not None:
             bar.close()
         logf.close()
     t_end_wall = time.perf_counter()
-    timed_steps = max(steps - 1, 1)
-    timed = (t_end_wall - t_first) if steps > 1 else (t_end_wall - t_start)
+    done = sim.step_count - first_step
+    n_tot = counts["total"]
+    timed = (t_end_wall - t_first) / (done - 1) if done > 1 and t_first else ((t_end_wall - t_start) / max(done, 1))
     total_stage = sum(sim.stage_seconds.values()) or 1.0
     summary.update({
-        "steps": steps, "sim_time": sim.time, "wall_time_s": t_end_wall - t_start,
-        "first_step_s": (t_first or t_end_wall) - t_start,
-        "us_per_particle_step": timed / (counts["total"] * timed_steps) * 1e6,
-        "ppe_iterations_mean": float(np.mean(iters)), "ppe_iterations_max": int(np.max(iters)),
+        "status": status, "steps": sim.step_count, "sim_time": sim.time, "wall_time_s": t_end_wall - t_start,
+        "first_step_s": (t_first or t_end_wall) - t_start, "steps_this_session": done,
+        "us_per_particle_step": timed / n_tot * 1e6 if done else None,
+        "ppe_iterations_mean": float(np.mean(iters)) if iters else None,
+        "ppe_iterations_max": int(np.max(iters)) if iters else None,
         "lost_particles": sim.last.lost_particles,
         "stage_share": {s: sim.stage_seconds[s] / total_stage for s in STAGES},
     })
     writer.write_probes()
     writer.write_summary(summary)
-    log(f"done: {steps} steps to t = {sim.time:.4g} s in {summary['wall_time_s']:.1f} s; "
-        f"{summary['us_per_particle_step']:.3f} µs per particle-step; PPE {summary['ppe_iterations_mean']:.1f} it/step; "
-        f"lost particles: {summary['lost_particles']}")
+    if status == "unstable":
+        ck = checkpoint.latest(out)
+        raise Unstable(f"{summary['error']}. Outputs so far are in {out}"
+                       + (f"; last good checkpoint: {ck}" if ck else ""))
+    if status == "interrupted":
+        raise Interrupted(f"interrupted by signal {stop['signal']} at step {sim.step_count} (t = {sim.time:.6g} s); "
+                          f"checkpoint written. Resume with: mpsflow run --resume {out}", stop["signal"])
+    log(f"done: {sim.step_count} steps to t = {sim.time:.4g} s in {summary['wall_time_s']:.1f} s; "
+        + (f"{summary['us_per_particle_step']:.3f} µs per particle-step; " if done else "")
+        + (f"PPE {summary['ppe_iterations_mean']:.1f} it/step; " if iters else "")
+        + f"lost particles: {summary['lost_particles']}")
     return summary

@@ -37,8 +37,17 @@ def main():
     if sys.argv[1] == "reductions":
         print(json.dumps(check_block_reductions()))
         return
+    if sys.argv[1] == "all":  # every check in one process (one JIT compilation): for real GPUs
+        print(json.dumps(check_block_reductions()))
+        for dim, steps, precision in ((2, 3, "float64"), (3, 3, "float64"), (2, 3, "float32"), (3, 3, "float32")):
+            print(json.dumps(compare(dim, steps, precision)), flush=True)
+        return
     dim, steps = int(sys.argv[1]), int(sys.argv[2])
     precision = sys.argv[3] if len(sys.argv) > 3 else "float64"
+    print(json.dumps(compare(dim, steps, precision)))
+
+
+def compare(dim, steps, precision):
     case = tiny_case(dim)
     out = {}
     results = {}
@@ -58,7 +67,7 @@ def main():
         "v_scale": float(np.abs(vc).max()), "types_equal": bool(np.array_equal(tc, tg)),
         "ppe_iterations_cpu": itc, "ppe_iterations_cuda": itg,
     }
-    print(json.dumps(out))
+    return out
 
 
 @cuda.jit

@@ -1,0 +1,110 @@
+"""Runs that survive: checkpoints and resume, signals, blow-up detection, lost particles."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from mpsflow import checkpoint
+from mpsflow.cli import main
+from mpsflow.output import read_vtu
+
+
+def _final_state(out):
+    root = sorted((out / "vtk").glob("*.vtu"))[-1]
+    d = read_vtu(root)
+    order = np.argsort(d["id"])
+    return d["Points"][order], d["velocity"][order], d["pressure"][order]
+
+
+def test_resume_equals_uninterrupted_run_bitwise(cases_dir, tmp_path):
+    case = str(cases_dir / "dambreak_2d.toml")
+    common = ["--set", "time.checkpoint_interval=0.004", "--set", "time.output_interval=0.004",
+              "--set", "method.reorder_interval=7", "--no-progress", "--threads", "2"]
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert main(["run", case, "--out", str(full), "--steps", "50", *common]) == 0
+    assert main(["run", case, "--out", str(part), "--steps", "30", *common]) == 0
+    assert checkpoint.latest(part).name == "step_00000030.npz"
+    assert main(["run", "--resume", str(part), "--steps", "50", "--no-progress", "--threads", "2"]) == 0
+    a, b = _final_state(full), _final_state(part)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    pa = (full / "probes.csv").read_text()
+    pb = (part / "probes.csv").read_text()
+    assert pa == pb
+    s = json.loads((part / "summary.json").read_text())
+    assert s["steps"] == 50 and s["status"] == "finished"
+    # only the last K = 2 checkpoints are kept
+    assert len(list((part / "checkpoints").glob("step_*.npz"))) == 2
+
+
+def test_resume_without_checkpoint_is_a_clear_error(tmp_path):
+    (tmp_path / "empty").mkdir()
+    assert main(["run", "--resume", str(tmp_path / "empty")]) == 3
+
+
+def test_sigint_writes_checkpoint_and_says_how_to_resume(cases_dir, tmp_path):
+    out = tmp_path / "sig"
+    p = subprocess.Popen([sys.executable, "-m", "mpsflow.cli", "run", str(cases_dir / "dambreak_2d.toml"),
+                          "--out", str(out), "--no-progress", "--set", "time.checkpoint_interval=100"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (out / "vtk" / "particles_00001.vtu").exists():
+        time.sleep(0.2)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 128 + signal.SIGINT
+    assert "mpsflow run --resume" in err
+    ck = checkpoint.latest(out)
+    assert ck is not None
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted" and 0 < s["steps"] < 2000
+
+
+def test_blow_up_stops_with_message_and_keeps_checkpoint(cases_dir, tmp_path):
+    """A time step far too large for the flow: the Courant check stops the run."""
+    out = tmp_path / "boom"
+    r = subprocess.run([sys.executable, "-m", "mpsflow.cli", "run", str(cases_dir / "dambreak_2d.toml"),
+                        "--out", str(out), "--no-progress", "--set", "time.dt=0.002",
+                        "--set", "time.checkpoint_interval=0.02", "--end-time", "0.4"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 4, r.stderr
+    msg = r.stderr.strip().splitlines()[-1]
+    assert "step" in msg and "t =" in msg and "particle id" in msg
+    assert "Courant" in msg or "speed" in msg or "NaN" in msg
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "unstable"
+    assert checkpoint.latest(out) is not None and (out / "particles.pvd").exists()
+
+
+def test_lost_particles_are_counted_not_fatal(tmp_path):
+    """Water thrown over the rim of a low tank leaves the domain: counted in summary.json."""
+    case = tmp_path / "spill.toml"
+    case.write_text("""
+[case]
+dimension = 2
+spacing = 0.01
+[time]
+dt = 0.0005
+end_time = 0.3
+output_interval = 0.1
+[tank]
+inner_min = [0.0, 0.0]
+inner_max = [0.3, 0.04]
+[[fluid]]
+min = [0.0, 0.0]
+max = [0.1, 0.04]
+""")
+    out = tmp_path / "spill"
+    # a strong sideways gravity throws the water out of the low tank over its right rim
+    rc = main(["run", str(case), "--out", str(out), "--no-progress", "--set", "physics.gravity=[30.0, -9.81]",
+               "--set", "method.speed_limit=100.0", "--set", "method.courant_limit=5.0"])
+    s = json.loads((out / "summary.json").read_text())
+    assert rc == 0 and s["status"] == "finished"
+    assert s["lost_particles"] > 0
+    assert s["particles"]["fluid"] == 40
