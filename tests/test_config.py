@@ -118,3 +118,13 @@ def test_loader_never_crashes_on_random_method_values(d):
         assert "[" in str(e)
     else:
         assert 0 <= case.method["gamma"] <= 1
+
+
+def test_case_format_doc_is_the_schema():
+    """docs/case-format.md is generated from the schema: it must list every key with its default."""
+    from pathlib import Path
+
+    from mpsflow.config import describe_schema
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "case-format.md").read_text()
+    assert describe_schema() in doc
