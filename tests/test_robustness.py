@@ -108,3 +108,31 @@ max = [0.1, 0.04]
     assert rc == 0 and s["status"] == "finished"
     assert s["lost_particles"] > 0
     assert s["particles"]["fluid"] == 40
+
+
+def test_particle_inside_a_wall_is_taken_out(cases_dir):
+    """A fluid particle pushed into the dummy layers of the floor is flagged lost (type 3)."""
+    from mpsflow.config import load_case
+    from mpsflow.particles import FLUID, GHOST
+    from mpsflow.run import make_simulation
+
+    case = load_case(cases_dir / "hydrostatic_2d.toml")
+    sim = make_simulation(case)
+    p = sim.particles
+    fluid = np.flatnonzero(p.ptype == FLUID)
+    a, b = fluid[0], fluid[1]
+    p.pos[1, a] = -1.5 * case.l0  # into the first dummy layer under the floor
+    p.pos[1, b] = -0.4 * case.l0  # into the wall layer only: still in the computation
+    lost = sim.backend.remove_escaped_particles(sim.state)
+    assert lost == 1 and p.ptype[a] == GHOST and p.ptype[b] == FLUID
+    st = sim.step()  # the neighbour search and the sums skip it
+    assert st.lost_particles == 1 and np.isfinite(st.max_speed)
+
+
+def test_ppe_not_converged_stops_the_run(cases_dir, tmp_path):
+    out = tmp_path / "ppe"
+    r = subprocess.run([sys.executable, "-m", "mpsflow.cli", "run", str(cases_dir / "hydrostatic_2d.toml"),
+                        "--out", str(out), "--no-progress", "--steps", "5", "--set", "method.max_iterations=3"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 4
+    assert "PPE not converged in 3 iterations" in r.stderr and "step 1 " in r.stderr

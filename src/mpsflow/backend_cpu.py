@@ -149,15 +149,17 @@ def gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count
 
 
 @njit(parallel=True, cache=True)
-def remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2):
-    """Fluid particles outside the domain box (or with non-finite position) become GHOST."""
+def remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0):
+    """Fluid particles outside the domain box, inside a solid beyond its wall layer, or with a
+    non-finite position become GHOST."""
     lost = 0
     for i in prange(ptype.shape[0]):
         if ptype[i] == FLUID:
             x = pos[0, i]
             y = pos[1, i]
             z = pos[2, i]
-            if not (x >= lo0 and x <= hi0 and y >= lo1 and y <= hi1 and z >= lo2 and z <= hi2):
+            if not (x >= lo0 and x <= hi0 and y >= lo1 and y <= hi1 and z >= lo2 and z <= hi2) or \
+                    nb.inside_solid(x, y, z, solid, so0, so1, so2, inv_l0):
                 ptype[i] = GHOST
                 vel[0, i] = 0.0
                 vel[1, i] = 0.0

@@ -247,7 +247,7 @@ def k_gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_cou
 
 
 @cuda.jit
-def k_remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, out):
+def k_remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0, out):
     i = cuda.grid(1)
     lost = 0.0
     if i < ptype.shape[0]:
@@ -255,7 +255,8 @@ def k_remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, out):
             x = pos[0, i]
             y = pos[1, i]
             z = pos[2, i]
-            if not (x >= lo0 and x <= hi0 and y >= lo1 and y <= hi1 and z >= lo2 and z <= hi2):
+            if not (x >= lo0 and x <= hi0 and y >= lo1 and y <= hi1 and z >= lo2 and z <= hi2) or \
+                    nb.inside_solid(x, y, z, solid, so0, so1, so2, inv_l0):
                 ptype[i] = GHOST
                 vel[0, i] = 0.0
                 vel[1, i] = 0.0
@@ -421,6 +422,7 @@ class CudaBackend:
         n = particles.n
         f = self.dtype
         s.n, s.params, s.grid, s.domain = n, params, grid, domain
+        s.solid = cuda.to_device(domain.solid)
         s.pos = cuda.to_device(particles.pos.astype(f))
         s.vel = cuda.to_device(particles.vel.astype(f))
         s.pressure = cuda.to_device(particles.pressure.astype(f))
@@ -569,7 +571,9 @@ class CudaBackend:
     def remove_escaped_particles(self, s) -> int:
         lo, hi = s.domain.lo, s.domain.hi
         self.stats.copy_to_device(np.zeros(4))
-        k_remove_escaped[_blocks(s.n), TPB](s.pos, s.vel, s.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], self.stats)
+        so = s.domain.solid_origin
+        k_remove_escaped[_blocks(s.n), TPB](s.pos, s.vel, s.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2],
+                                             s.solid, so[0], so[1], so[2], 1.0 / s.domain.l0, self.stats)
         return int(round(self.stats.copy_to_host()[0]))
 
     def cell_order(self, s):

@@ -156,8 +156,10 @@ class CpuBackend:
         return float(vmax), int(surf)
 
     def remove_escaped_particles(self, s: CpuState) -> int:
-        lo, hi = s.domain.lo, s.domain.hi
-        k.remove_escaped(s.p.pos, s.p.vel, s.p.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2])
+        d = s.domain
+        lo, hi, so = d.lo, d.hi, d.solid_origin
+        k.remove_escaped(s.p.pos, s.p.vel, s.p.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2],
+                         d.solid, so[0], so[1], so[2], 1.0 / d.l0)
         return int(np.count_nonzero(s.p.ptype == GHOST))
 
     def cell_order(self, s: CpuState):

@@ -20,10 +20,16 @@ from .particles import DUMMY, FLUID, WALL, ParticleSet
 
 @dataclass(frozen=True)
 class Domain:
-    """The box particles may move in; particles leaving it are taken out of the computation."""
+    """Where fluid may be: inside the box ``lo``..``hi`` and not inside a solid beyond its wall
+    layer. ``solid`` marks the lattice points (origin ``solid_origin``, spacing l0, shape (nx, ny, nz))
+    that are dummy particles or solid interior; a fluid particle whose nearest lattice point is one
+    of them has penetrated a wall and is taken out of the computation."""
 
     lo: np.ndarray  # (3,)
     hi: np.ndarray  # (3,)
+    solid: np.ndarray = None  # (nx, ny, nz) uint8
+    solid_origin: np.ndarray = None  # (3,)
+    l0: float = 0.0
 
 
 @dataclass
@@ -115,4 +121,8 @@ def build_tank(case: Case) -> tuple[ParticleSet, Domain]:
     dhi[dim - 1] += hi[dim - 1] - lo[dim - 1]  # room for splashes above the rim
     if dim == 2:
         dlo[2], dhi[2] = -l0, l0
-    return particles, Domain(lo=dlo, hi=dhi)
+    solid = (~open_mask) & ((depth == 0) | (depth > case.walls["wall_layers"]))
+    solid3 = solid.reshape(solid.shape + (1,) * (3 - dim)).astype(np.uint8)
+    sorigin = np.zeros(3)
+    sorigin[:dim] = lat.origin
+    return particles, Domain(lo=dlo, hi=dhi, solid=np.ascontiguousarray(solid3), solid_origin=sorigin, l0=l0)

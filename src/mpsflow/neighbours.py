@@ -105,3 +105,14 @@ def scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx
                             out[out_base + count * stride] = j
                         count += 1
     return count
+
+
+@register_jitable
+def inside_solid(x, y, z, solid, ox, oy, oz, inv_l0):
+    """True when the lattice point nearest to (x, y, z) is solid beyond the wall layer."""
+    i = int(math.floor((x - ox) * inv_l0 + 0.5))
+    j = int(math.floor((y - oy) * inv_l0 + 0.5))
+    k = int(math.floor((z - oz) * inv_l0 + 0.5))
+    if i < 0 or j < 0 or k < 0 or i >= solid.shape[0] or j >= solid.shape[1] or k >= solid.shape[2]:
+        return False
+    return solid[i, j, k] != 0
