@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mpsflow.config import CaseError, load_case, validate
-from mpsflow.geometry import build_tank
+from mpsflow.geometry import build_particles
 
 GOOD = """
 [case]
@@ -88,7 +88,7 @@ def test_particle_count_beyond_memory(tmp_path):
     case = load_case(_case(tmp_path, GOOD.replace("inner_max = [0.3, 0.3]", "inner_max = [300.0, 300.0]")
                            .replace("spacing = 0.01", "spacing = 0.01")))
     with pytest.raises(CaseError, match="memory"):
-        build_tank(case)
+        build_particles(case)
 
 
 def test_cli_bad_case_exit_2_and_writes_nothing(tmp_path):

@@ -33,6 +33,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a case value, e.g. --set method.gamma=0.02 --set time.dt=5e-4 (repeatable)")
     r.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    pl = sub.add_parser("plot", help="figures of a run (probes, centreline profiles, snapshots)",
+                        description="Render the figures of the run in DIR (headless) into DIR/figures or --figdir.")
+    pl.add_argument("dir", nargs="+", help="run folder (several with --maxima)")
+    pl.add_argument("--figdir", help="where to write the figures (default DIR/figures)")
+    pl.add_argument("--maxima", metavar="PNG", help="compare the probe maxima of several runs (paper Fig. 7): "
+                    "write this figure and print a Markdown table")
     b = sub.add_parser("bench", help="the paper's CPU-vs-GPU timing table on this hardware",
                        description="Time a case on one core, all cores and the GPU; print the paper's Table 3 "
                                    "beside it (Markdown) and write JSON.")
@@ -46,6 +52,19 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "run":
         return _run(args)
+    if args.command == "plot":
+        from .plot import plot_maxima_comparison, plot_run
+
+        try:
+            if args.maxima:
+                print(plot_maxima_comparison(args.dir, args.maxima))
+                return 0
+            made = [p for d in args.dir for p in plot_run(d, args.figdir)]
+        except (OSError, CaseError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        print("\n".join(str(p) for p in made))
+        return 0
     if args.command == "bench":
         from .bench import run_bench
 

@@ -106,6 +106,23 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "inner_min": Key("vec", REQUIRED, "lower corner of the tank's inside [m]"),
         "inner_max": Key("vec", REQUIRED, "upper corner of the tank's inside [m]; the top is open"),
     },
+    "bend": {  # instead of [tank]: the dam break through a 90° bend (SPEC §6); 3D only
+        "water_depth": Key("float", REQUIRED, "depth of the water at rest in the reservoir [m]", _positive),
+        "reservoir_length": Key("float", 2.39, "reservoir inside along x, the flow direction [m]", _positive),
+        "reservoir_width": Key("float", 2.44, "reservoir inside along y [m]", _positive),
+        "reservoir_height": Key("float", 1.0, "reservoir wall height [m]", _positive),
+        "channel_width": Key("float", 0.495, "inside width of the square-section channel [m]", _positive),
+        "channel_bottom": Key("float", 0.33, "channel bottom above the reservoir floor [m]", _non_negative),
+        "channel_wall_height": Key("float", None, "channel side walls above its bottom [m]; default: up to the reservoir rim (not in the paper; its particle totals fit walls of about this height)"),
+        "channel_offset": Key("float", None, "y of the channel centreline [m]; default: the middle of the reservoir's width (not in the paper)"),
+        "reach1": Key("float", 3.92, "first straight reach, along x, from the reservoir to the bend [m]", _positive),
+        "reach2": Key("float", 2.92, "second reach, after the bend [m]", _positive),
+        "turn": Key("choice", "left", "side of the bend: 'left' (+y) or 'right' (-y)", choices=("left", "right")),
+        "outlet": Key("choice", "wall", "end of the second reach: 'wall' (as in the paper) or 'open'", choices=("wall", "open")),
+        "wall_probes": Key("bool", True, "add the paper's 15 wall pressure probes A1-A5, B1-B5, C1-C5"),
+        "profile_step": Key("float", 0.05, "spacing of the centreline water-level stations [m]", _positive),
+        "profile_times": Key("floats", [3.0, 5.0, 7.0], "times of the centreline water-level profiles [s]"),
+    },
 }
 
 # Arrays of tables: [[fluid]], [[obstacle]], [[pressure_probe]], [[level_gauge]].
@@ -182,6 +199,12 @@ def _coerce(path, dotted, key: Key, value, dim):
     elif kind == "choice":
         if value not in key.choices or isinstance(value, bool):
             raise _err(path, dotted, f"must be one of {', '.join(map(repr, key.choices))}, got {value!r}")
+    elif kind == "floats":
+        if not isinstance(value, list) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
+        ):
+            raise _err(path, dotted, f"must be a list of numbers, got {value!r}")
+        value = [float(v) for v in value]
     elif kind == "vec":
         if not isinstance(value, list) or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
@@ -230,11 +253,19 @@ def validate(raw: dict, path: str = "<case>", overrides=()) -> Case:
         raise _err(path, "case.dimension", "is required (2 or 3)")
     dim = _coerce(path, "case.dimension", SCHEMA["case"]["dimension"], case_sec["dimension"], 3)
     data: dict[str, Any] = {}
+    if "bend" in raw and "tank" in raw:
+        raise _err(path, "bend", "give either [tank] or [bend], not both")
+    if "bend" not in raw and "tank" not in raw:
+        raise _err(path, "tank", "section is required (inner_min, inner_max), or [bend] for the bend channel")
+    if "bend" in raw and dim != 3:
+        raise _err(path, "bend", "the bend channel is a 3D geometry: set case.dimension = 3")
     for name, schema in SCHEMA.items():
-        given = raw.get(name, {})
-        if name == "tank" and name not in raw:
-            raise _err(path, "tank", "section is required (inner_min, inner_max)")
-        data[name] = _fill_section(path, name, given, schema, dim)
+        if name not in raw and name in ("tank", "bend"):
+            data[name] = {"enabled": False}
+            continue
+        data[name] = _fill_section(path, name, raw.get(name, {}), schema, dim)
+        if name in ("tank", "bend"):
+            data[name]["enabled"] = True
     for name, schema in TABLE_SCHEMA.items():
         items = raw.get(name, [])
         if isinstance(items, dict):
@@ -242,7 +273,7 @@ def validate(raw: dict, path: str = "<case>", overrides=()) -> Case:
         if not isinstance(items, list):
             raise _err(path, name, f"must be an array of tables [[{name}]]")
         data[name] = [_fill_section(path, f"{name}[{i}]", it, schema, dim) for i, it in enumerate(items)]
-        if name in REQUIRED_TABLES and not items:
+        if name in REQUIRED_TABLES and not items and "bend" not in raw:
             raise _err(path, name, f"at least one [[{name}]] block is required")
     _derived_defaults(data, dim)
     case = Case(data=data, path=str(path), overrides=list(overrides))
@@ -250,8 +281,42 @@ def validate(raw: dict, path: str = "<case>", overrides=()) -> Case:
     return case
 
 
+def _bend_probes(b):
+    """The paper's wall pressure probes at 0.05-0.45 m above the channel bottom, on the mid-plane:
+    A on the wall hit head-on at the end of the first reach, B on the outer side wall of the bend,
+    C on the end wall of the second reach."""
+    w, zb, yc = b["channel_width"], b["channel_bottom"], b["channel_offset"]
+    x_end1 = b["reservoir_length"] + b["reach1"] + w
+    x_mid = x_end1 - w / 2
+    sgn = 1.0 if b["turn"] == "left" else -1.0
+    spots = {"A": (x_end1, yc), "B": (x_mid, yc - sgn * w / 2), "C": (x_mid, yc + sgn * (w / 2 + b["reach2"]))}
+    out = []
+    for g, (x, y) in spots.items():
+        for k, h in enumerate((0.05, 0.15, 0.25, 0.35, 0.45), start=1):
+            out.append({"name": f"{g}{k}", "position": [x, y, zb + h], "radius": 2.1})
+    return out
+
+
+def fluid_top(data, dim) -> float:
+    """Height of the highest water at rest above the floor (for the Courant and speed limits)."""
+    tops = [b["max"][dim - 1] for b in data["fluid"]]
+    if data["bend"].get("enabled"):
+        tops.append(data["bend"]["water_depth"])
+    floor = data["tank"]["inner_min"][dim - 1] if data["tank"].get("enabled") else 0.0
+    return max(tops) - floor if tops else 0.0
+
+
 def _derived_defaults(data, dim):
     phys, meth, tim = data["physics"], data["method"], data["time"]
+    b = data["bend"]
+    if b.get("enabled"):
+        if b["channel_wall_height"] is None:
+            b["channel_wall_height"] = b["reservoir_height"] - b["channel_bottom"]
+        if b["channel_offset"] is None:
+            b["channel_offset"] = b["reservoir_width"] / 2.0
+        if b["wall_probes"]:
+            have = {p["name"] for p in data["pressure_probe"]}
+            data["pressure_probe"] += [p for p in _bend_probes(b) if p["name"] not in have]
     if phys["gravity"] is None:
         phys["gravity"] = [0.0, -9.81] if dim == 2 else [0.0, 0.0, -9.81]
     if meth["re_laplacian"] is None:
@@ -262,10 +327,9 @@ def _derived_defaults(data, dim):
         tim["probe_interval"] = 10.0 * tim["dt"]
     if tim["checkpoint_interval"] is None:
         tim["checkpoint_interval"] = tim["end_time"] / 10.0
-    if meth["speed_limit"] is None and data["fluid"]:
+    if meth["speed_limit"] is None:
         g = math.sqrt(sum(x * x for x in phys["gravity"]))
-        h = max(b["max"][dim - 1] for b in data["fluid"]) - data["tank"]["inner_min"][dim - 1]
-        meth["speed_limit"] = 4.0 * math.sqrt(2.0 * max(g, 1e-12) * max(h, 1e-12))
+        meth["speed_limit"] = 4.0 * math.sqrt(2.0 * max(g, 1e-12) * max(fluid_top(data, dim), 1e-12))
 
 
 def _check_consistency(case: Case):
@@ -285,10 +349,26 @@ def _check_consistency(case: Case):
     g = d["physics"]["gravity"]
     if len(g) != dim:
         raise _err(p, "physics.gravity", f"must have {dim} components")
-    lo, hi = d["tank"]["inner_min"], d["tank"]["inner_max"]
-    for a in range(dim):
-        if hi[a] - lo[a] < 2 * l0:
-            raise _err(p, "tank.inner_max", f"the tank must be at least 2 l0 wide along axis {a}")
+    if d["tank"].get("enabled"):
+        lo, hi = d["tank"]["inner_min"], d["tank"]["inner_max"]
+        for a in range(dim):
+            if hi[a] - lo[a] < 2 * l0:
+                raise _err(p, "tank.inner_max", f"the tank must be at least 2 l0 wide along axis {a}")
+    else:
+        from .geometry import bend_boxes
+
+        b = d["bend"]
+        if b["channel_width"] < 2 * l0:
+            raise _err(p, "bend.channel_width", f"must be at least 2 l0 = {2 * l0:g} m")
+        if b["water_depth"] > b["reservoir_height"]:
+            raise _err(p, "bend.water_depth", "is above the reservoir's rim (bend.reservoir_height)")
+        if b["channel_bottom"] + b["channel_wall_height"] > b["reservoir_height"] + 1e-9:
+            raise _err(p, "bend.channel_wall_height", "channel walls may not rise above the reservoir rim")
+        if not (b["channel_width"] / 2 <= b["channel_offset"] <= b["reservoir_width"] - b["channel_width"] / 2):
+            raise _err(p, "bend.channel_offset", "the channel must leave the reservoir through its side wall")
+        boxes = bend_boxes(b)
+        lo = [min(bx[0][a] for bx in boxes) for a in range(3)]
+        hi = [max(bx[1][a] for bx in boxes) for a in range(3)]
     gmag = math.sqrt(sum(x * x for x in g))
     for i, blk in enumerate(d["fluid"]):
         for a in range(dim):
@@ -304,7 +384,7 @@ def _check_consistency(case: Case):
             if ob["max"][a] <= ob["min"][a]:
                 raise _err(p, f"obstacle[{j}].max", f"must exceed obstacle[{j}].min along axis {a}")
     # Courant check: a free fall from the highest fluid to the floor must stay near courant_max.
-    height = max(b["max"][dim - 1] for b in d["fluid"]) - lo[dim - 1]
+    height = fluid_top(d, dim)
     vmax = math.sqrt(2.0 * gmag * height) if gmag > 0 else 0.0
     dt, cmax = d["time"]["dt"], d["method"]["courant_max"]
     if vmax * dt / l0 > 5.0 * cmax:
@@ -335,11 +415,15 @@ def parse_value(text: str):
 
 
 def apply_override(raw: dict, assignment: str, path="--set"):
-    """Apply ``section.key=value`` (or ``table.N.key=value``) to a raw case dict, in place."""
+    """Apply ``section.key=value``, ``table.N.key=value`` or ``table=[{...}, ...]`` to a raw case
+    dict, in place."""
     if "=" not in assignment:
         raise CaseError(f"{path}: '{assignment}' must look like section.key=value")
     dotted, text = assignment.split("=", 1)
     parts = dotted.strip().split(".")
+    if len(parts) == 1 and parts[0] in TABLE_SCHEMA:  # a whole array of tables, e.g. pressure_probe=[{...}]
+        raw[parts[0]] = parse_value(text.strip())
+        return
     if len(parts) < 2:
         raise CaseError(f"{path}: [{dotted}] must name a section and a key, e.g. method.gamma=0.02")
     node = raw
@@ -402,8 +486,10 @@ def dumps_toml(data: dict) -> str:
     lines = []
     for name, sec in data.items():
         if isinstance(sec, dict):
+            if sec.get("enabled") is False:  # the geometry section not in use ([tank] or [bend])
+                continue
             lines.append(f"[{name}]")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in sec.items() if v is not None]
+            lines += [f"{k} = {_toml_value(v)}" for k, v in sec.items() if v is not None and k != "enabled"]
             lines.append("")
     for name, sec in data.items():
         if isinstance(sec, list):

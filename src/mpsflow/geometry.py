@@ -78,27 +78,93 @@ def classify_solid(open_mask: np.ndarray, wall_layers: int, dummy_layers: int) -
     return depth
 
 
+def build_particles(case: Case) -> tuple[ParticleSet, Domain]:
+    """Particles of a case: an open-top tank (``[tank]``) or the dam-break bend (``[bend]``),
+    with obstacles and fluid blocks."""
+    return build_bend(case) if case.bend.get("enabled") else build_tank(case)
+
+
 def build_tank(case: Case) -> tuple[ParticleSet, Domain]:
-    """Particles of a case: an open-top tank (inner box), obstacles and fluid blocks."""
-    dim, l0 = case.dim, case.l0
+    """An open-top tank (inner box), obstacles and fluid blocks."""
     lo = np.array(case.tank["inner_min"], dtype=float)
     hi = np.array(case.tank["inner_max"], dtype=float)
+    return _build(case, [(lo, hi)], lo, hi, anchor=lo, splash=hi[case.dim - 1] - lo[case.dim - 1])
+
+
+def bend_boxes(bend: dict) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Open boxes of the bend geometry (SPEC §6): reservoir, first reach with the bend square,
+    second reach (turning to +y for 'left', -y for 'right'); an open outlet runs on past the end."""
+    Lr, Wr, Hr = bend["reservoir_length"], bend["reservoir_width"], bend["reservoir_height"]
+    w, zb, r1, r2 = bend["channel_width"], bend["channel_bottom"], bend["reach1"], bend["reach2"]
+    zt = zb + bend["channel_wall_height"]
+    yc = bend["channel_offset"]
+    extra = 0.2 if bend["outlet"] == "open" else 0.0
+    boxes = [(np.array([0.0, 0.0, 0.0]), np.array([Lr, Wr, Hr])),
+             (np.array([Lr - 1e-9, yc - w / 2, zb]), np.array([Lr + r1 + w, yc + w / 2, zt]))]
+    x0, x1 = Lr + r1, Lr + r1 + w
+    if bend["turn"] == "left":
+        boxes.append((np.array([x0, yc + w / 2 - 1e-9, zb]), np.array([x1, yc + w / 2 + r2 + extra, zt])))
+    else:
+        boxes.append((np.array([x0, yc - w / 2 - r2 - extra, zb]), np.array([x1, yc - w / 2 + 1e-9, zt])))
+    return boxes
+
+
+def bend_centreline(bend: dict, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Stations every ``step`` along the channel centreline, from the reservoir's back wall through
+    the first reach and the bend to the end of the second reach: (distance s, (2, n) x-y points)."""
+    Lr, w, r1, r2, yc = (bend[k] for k in ("reservoir_length", "channel_width", "reach1", "reach2", "channel_offset"))
+    sgn = 1.0 if bend["turn"] == "left" else -1.0
+    first = Lr + r1 + w / 2  # along x, to the centre of the bend square
+    total = first + w / 2 + r2
+    s = np.arange(0.0, total + 1e-9, step)
+    x = np.where(s <= first, s, first)
+    y = np.where(s <= first, yc, yc + sgn * (s - first))
+    return s, np.stack([x, y])
+
+
+def build_bend(case: Case) -> tuple[ParticleSet, Domain]:
+    """The dam-break channel with a 90° bend; the reservoir holds water_depth of water at rest."""
+    b = case.bend
+    boxes = bend_boxes(b)
+    lo = np.min([bx[0] for bx in boxes], axis=0)
+    hi = np.max([bx[1] for bx in boxes], axis=0)
+    open_end = None if b["outlet"] != "open" else ("y+" if b["turn"] == "left" else "y-")
+    return _build(case, boxes, lo, hi, anchor=np.zeros(3), splash=b["reservoir_height"], open_end=open_end)
+
+
+def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> tuple[ParticleSet, Domain]:
+    """Particles on the lattice x = anchor + (i + 1/2) l0 from the open boxes, obstacles and fluid
+    blocks. The grid spans the boxes plus wall and dummy layers on every side but the top (open)
+    and, for an open outlet ('y+' or 'y-'), its end."""
+    dim, l0 = case.dim, case.l0
+    lo, hi, anchor = (np.asarray(v, dtype=float)[:dim] for v in (lo, hi, anchor))
     layers = case.walls["wall_layers"] + case.walls["dummy_layers"]
-    ncell = np.rint((hi - lo) / l0).astype(int)
-    origin = lo + (0.5 - layers) * l0
-    shape = [int(n + 2 * layers) for n in ncell]
-    shape[dim - 1] = int(ncell[dim - 1] + layers)  # open top: no layers above the rim
-    lat = Lattice(origin=origin, shape=tuple(shape), l0=l0)
+    imin = np.floor((lo - anchor) / l0 + 1e-9).astype(int) - layers
+    imax = np.ceil((hi - anchor) / l0 - 1e-9).astype(int) + layers  # exclusive
+    imax[dim - 1] -= layers  # open top: no layers above the rim
+    if open_end == "y+":
+        imax[1] -= layers
+    elif open_end == "y-":
+        imin[1] += layers
+    shape = tuple(int(v) for v in imax - imin)
+    origin = anchor + (imin + 0.5) * l0
+    lat = Lattice(origin=origin, shape=shape, l0=l0)
     npts = int(np.prod(shape))
     if npts > 400_000_000:
         raise CaseError(f"{case.path}: [case.spacing] l0 = {l0:g} m gives a lattice of {npts:,} points; "
                         "that is beyond this machine's memory, use a coarser spacing")
-    open_mask = _inside(lat, lo, hi)
+    open_mask = np.zeros(shape, dtype=bool)
+    for blo, bhi in boxes:
+        open_mask |= _inside(lat, blo[:dim], bhi[:dim])
     for ob in case.obstacle:
         open_mask &= ~_inside(lat, np.array(ob["min"]), np.array(ob["max"]))
     depth = classify_solid(open_mask, case.walls["wall_layers"], case.walls["dummy_layers"])
     fluid = np.zeros_like(open_mask)
-    for blk in case.fluid:
+    blocks = list(case.fluid)
+    if case.bend.get("enabled"):
+        b = case.bend
+        blocks.append({"min": [0.0, 0.0, 0.0], "max": [b["reservoir_length"], b["reservoir_width"], b["water_depth"]]})
+    for blk in blocks:
         fluid |= _inside(lat, np.array(blk["min"]), np.array(blk["max"]))
     fluid &= open_mask
     if not fluid.any():
@@ -118,7 +184,7 @@ def build_tank(case: Case) -> tuple[ParticleSet, Domain]:
     dhi = np.zeros(3)
     dlo[:dim] = lat.origin - l0
     dhi[:dim] = lat.origin + l0 * (np.array(shape) - 1) + l0
-    dhi[dim - 1] += hi[dim - 1] - lo[dim - 1]  # room for splashes above the rim
+    dhi[dim - 1] += splash  # room for splashes above the rim
     if dim == 2:
         dlo[2], dhi[2] = -l0, l0
     solid = (~open_mask) & ((depth == 0) | (depth > case.walls["wall_layers"]))

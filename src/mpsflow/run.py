@@ -16,10 +16,10 @@ import numpy as np
 
 from . import __version__, checkpoint
 from .config import Case, load_case
-from .geometry import build_tank
+from .geometry import build_particles
 from .output import RunWriter, atomic_write
 from .particles import FLUID
-from .probes import Probes
+from .probes import CentrelineProfiles, Probes
 from .timestep import STAGES, Simulation
 
 
@@ -74,7 +74,7 @@ def make_simulation(case: Case, device: str = "cpu", precision: str = "float64")
     """Particles of ``case`` on ``device``, with number density and surface flags at t = 0."""
     from .backends import make_backend
 
-    particles, domain = build_tank(case)
+    particles, domain = build_particles(case)
     sim = Simulation(case, particles, domain, backend=make_backend(device, precision))
     sim.initialise_pressure()
     return sim
@@ -129,7 +129,7 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
         restored = checkpoint.load(ck)
         log(f"resuming {out} from {ck.name} (step {restored[2]['step']}, t = {restored[2]['time']:.6g} s)")
     backend = make_backend(device, precision)
-    particles, domain = build_tank(case)  # validates the geometry before anything is written
+    particles, domain = build_particles(case)  # validates the geometry before anything is written
     if not resume:
         prepare_out_dir(out, overwrite)
         atomic_write(out / "case.toml", f"# case as run (from {case.path}; overrides: {case.overrides})\n" + case.to_toml())
@@ -164,6 +164,7 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
         sim.step_count, sim.time = int(meta["step"]), float(meta["time"])
     probes = Probes(case, sim.params.consts.n0)
     writer.probe_names = probes.names
+    profiles = CentrelineProfiles(case, probes) if case.bend.get("enabled") else None
     t_out, t_probe, t_ckpt = (case.time[k] for k in ("output_interval", "probe_interval", "checkpoint_interval"))
     if restored is None:
         host = sim.fetch()
@@ -220,8 +221,12 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
             last = n == todo - 1
             due_out = st.time >= next_out - 0.5 * dt or last
             due_probe = bool(probes.names) and st.time >= next_probe - 0.5 * dt
-            if due_out or due_probe:
+            due_profiles = profiles.due(st.time, dt) if profiles else []
+            if due_out or due_probe or due_profiles:
                 host = sim.fetch()
+                for tp in due_profiles:
+                    profiles.sample(host, tp)
+                    atomic_write(out / "centreline_profiles.csv", profiles.csv())
                 if due_probe:
                     writer.add_probe_row(st.time, probes.sample(host))
                     while next_probe <= st.time + 0.5 * dt:

@@ -1,0 +1,190 @@
+"""``mpsflow plot DIR``: figures of a finished (or running) run, rendered headless (matplotlib Agg).
+
+Always: probe time series (``probes.png``) and a table of each probe's maximum
+(``probe_maxima.csv``). For the bend case also: the centreline water-level profiles like the
+paper's Fig. 4 (``centreline_profiles.png``), top-view snapshots coloured by speed at the profile
+times (``snapshot_tX.png``, Fig. 3/6), and the free-surface speed around the bend at the last
+profile time (``surface_velocity_tX.png`` + ``.csv``, Fig. 5).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .output import atomic_write, read_vtu
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _frames(out: Path) -> list[tuple[float, Path]]:
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(out / "particles.pvd").getroot()
+    return [(float(d.get("timestep")), out / d.get("file")) for d in root.findall("./Collection/DataSet")]
+
+
+def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    lines = [ln for ln in path.read_text().splitlines() if ln and not ln.startswith("#")]
+    head = lines[0].split(",")
+    return head, np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
+
+
+def probe_maxima(out: Path) -> dict[str, float]:
+    head, rows = _read_csv(out / "probes.csv")
+    return {name: float(np.nanmax(rows[:, k])) for k, name in enumerate(head) if k > 0}
+
+
+def plot_probes(out: Path, figdir: Path) -> list[Path]:
+    plt = _plt()
+    head, rows = _read_csv(out / "probes.csv")
+    made = []
+    pressure = [k for k, n in enumerate(head) if k > 0 and not n.startswith("h_")]
+    levels = [k for k, n in enumerate(head) if k > 0 and n.startswith("h_")]
+    fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for k in pressure:
+        axs[0].plot(rows[:, 0], rows[:, k], lw=0.8, label=head[k])
+    for k in levels:
+        axs[1].plot(rows[:, 0], rows[:, k], lw=1.0, label=head[k])
+    axs[0].set_ylabel("pressure [Pa]")
+    axs[1].set_ylabel("water level [m]")
+    axs[1].set_xlabel("t [s]")
+    for ax in axs:
+        if ax.lines:
+            ax.legend(fontsize=6, ncol=5)
+    fig.tight_layout()
+    made.append(figdir / "probes.png")
+    fig.savefig(made[-1], dpi=90)
+    plt.close(fig)
+    maxima = probe_maxima(out)
+    atomic_write(figdir / "probe_maxima.csv", "probe,maximum\n" + "".join(f"{k},{v:.6g}\n" for k, v in maxima.items()))
+    made.append(figdir / "probe_maxima.csv")
+    return made
+
+
+def plot_bend(out: Path, figdir: Path, case) -> list[Path]:
+    plt = _plt()
+    made = []
+    b = case.bend
+    head, rows = _read_csv(out / "centreline_profiles.csv")
+    x_turn = b["reservoir_length"] + b["reach1"] + b["channel_width"] / 2
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    for k in range(3, len(head)):
+        ax.plot(rows[:, 0], rows[:, k], label=f"t = {head[k][3:]} s")
+    ax.axvline(x_turn, color="k", lw=0.6, ls=":")
+    ax.axvline(b["reservoir_length"], color="k", lw=0.6, ls=":")
+    ax.text(x_turn, ax.get_ylim()[1] * 0.95, " bend", fontsize=8)
+    ax.set_xlabel("distance along the centreline s [m] (= x on the first reach)")
+    ax.set_ylabel("free-surface elevation z [m]")
+    ax.set_title("centreline water level (paper Fig. 4: max near x = 6.7 m at 3 s; "
+                 "two peaks at 5 s; high water 5.7-7.2 m at 7 s)", fontsize=8)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    made.append(figdir / "centreline_profiles.png")
+    fig.savefig(made[-1], dpi=90)
+    plt.close(fig)
+    frames = _frames(out)
+    times = [t for t in b["profile_times"]]
+    for tp in times:
+        t, path = min(frames, key=lambda f: abs(f[0] - tp))
+        if abs(t - tp) > 0.5:
+            continue
+        d = read_vtu(path)
+        fl = d["type"] == 0
+        P = d["Points"][fl]
+        speed = np.sqrt((d["velocity"][fl] ** 2).sum(axis=1))
+        fig, ax = plt.subplots(figsize=(8, 5))
+        wall = d["type"] == 1
+        ax.scatter(d["Points"][wall, 0], d["Points"][wall, 1], s=0.2, c="0.8")
+        order = np.argsort(P[:, 2])
+        sc = ax.scatter(P[order, 0], P[order, 1], s=1.0, c=speed[order], cmap="jet", vmin=0, vmax=max(3.0, speed.max()))
+        fig.colorbar(sc, ax=ax, label="|V| [m/s]")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_title(f"t = {t:.2f} s: fluid from above, coloured by speed", fontsize=9)
+        fig.tight_layout()
+        made.append(figdir / f"snapshot_t{tp:g}.png")
+        fig.savefig(made[-1], dpi=90)
+        plt.close(fig)
+    # free-surface speed around the bend at the last profile time (Fig. 5)
+    tp = times[-1] if times else frames[-1][0]
+    t, path = min(frames, key=lambda f: abs(f[0] - tp))
+    d = read_vtu(path)
+    m = (d["type"] == 0) & (d["free_surface"] == 1)
+    P = d["Points"][m]
+    V = d["velocity"][m]
+    near = P[:, 0] > b["reservoir_length"] + b["reach1"] - 1.5
+    P, V = P[near], V[near]
+    speed = np.sqrt((V ** 2).sum(axis=1))
+    atomic_write(figdir / f"surface_velocity_t{tp:g}.csv", "x,y,z,u,v,w,speed\n" + "".join(
+        f"{a:.4f},{b_:.4f},{c:.4f},{u:.4f},{v:.4f},{w:.4f},{s:.4f}\n" for (a, b_, c), (u, v, w), s in zip(P, V, speed)))
+    made.append(figdir / f"surface_velocity_t{tp:g}.csv")
+    fig, ax = plt.subplots(figsize=(6, 6))
+    sc = ax.scatter(P[:, 0], P[:, 1], s=3, c=speed, cmap="jet")
+    fig.colorbar(sc, ax=ax, label="|V| [m/s]")
+    ax.set_aspect("equal")
+    ax.set_title(f"free-surface speed around the bend, t = {t:.2f} s", fontsize=9)
+    fig.tight_layout()
+    made.append(figdir / f"surface_velocity_t{tp:g}.png")
+    fig.savefig(made[-1], dpi=90)
+    plt.close(fig)
+    return made
+
+
+def plot_run(out, figdir=None) -> list[Path]:
+    """Make every figure the run's outputs allow; returns the files written."""
+    from .config import load_case
+
+    out = Path(out)
+    figdir = Path(figdir) if figdir else out / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    case = load_case(out / "case.toml")
+    made = []
+    if (out / "probes.csv").exists():
+        made += plot_probes(out, figdir)
+    if case.bend.get("enabled") and (out / "centreline_profiles.csv").exists():
+        made += plot_bend(out, figdir, case)
+    summary = out / "summary.json"
+    if summary.exists() and made:
+        s = json.loads(summary.read_text())
+        s["figures"] = [str(p.relative_to(out)) if p.is_relative_to(out) else str(p) for p in made]
+        atomic_write(summary, json.dumps(s, indent=2) + "\n")
+    return made
+
+
+def plot_maxima_comparison(dirs, png: Path) -> str:
+    """Each probe's maximum in several runs (e.g. the three reservoir depths, paper Fig. 7):
+    a grouped bar figure and a Markdown table (returned)."""
+    plt = _plt()
+    from .config import load_case
+
+    runs = []
+    for d in dirs:
+        d = Path(d)
+        case = load_case(d / "case.toml")
+        label = f"{case.bend['water_depth']:g} m" if case.bend.get("enabled") else case.case["name"]
+        runs.append((label, probe_maxima(d)))
+    names = [n for n in runs[0][1] if not n.startswith("h_")]
+    fig, ax = plt.subplots(figsize=(10, 3.8))
+    width = 0.8 / len(runs)
+    for k, (label, mx) in enumerate(runs):
+        ax.bar(np.arange(len(names)) + k * width, [mx.get(n, np.nan) for n in names], width, label=label)
+    ax.set_xticks(np.arange(len(names)) + 0.4 - width / 2, names)
+    ax.set_ylabel("maximum pressure [Pa]")
+    ax.legend(title="reservoir depth")
+    fig.tight_layout()
+    fig.savefig(png, dpi=90)
+    plt.close(fig)
+    rows = ["| probe | " + " | ".join(lbl for lbl, _ in runs) + " |", "|---|" + "---|" * len(runs)]
+    rows += [f"| {n} | " + " | ".join(f"{mx.get(n, float('nan')):.0f}" for _, mx in runs) + " |" for n in names]
+    return "\n".join(rows)

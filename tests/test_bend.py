@@ -1,0 +1,112 @@
+"""The paper's case: bend geometry, particle counts (Table 1), probes on still water."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mpsflow.cli import main
+from mpsflow.config import CaseError, load_case
+from mpsflow.geometry import bend_boxes, bend_centreline, build_particles
+from mpsflow.particles import FLUID, lattice_constants
+
+PAPER = {"h058": (992_082, 1_386_321), "h068": (1_170_148, 1_564_387), "h078": (1_322_776, 1_717_015)}
+
+
+@pytest.mark.parametrize("name", sorted(PAPER))
+def test_particle_counts_against_table_1(cases_dir, name):
+    """Fluid within 2 % of the paper at l0 = 0.015 (measured +1.9 %, -0.3 %, +1.9 %: the lattice
+    fills 159 x 163 points in plan where the paper has 158 x 161)."""
+    case = load_case(cases_dir / "bend" / f"{name}.toml")
+    p, _ = build_particles(case)
+    c = p.counts()
+    fluid, total = PAPER[name]
+    assert abs(c["fluid"] / fluid - 1) < 0.02
+    assert abs(c["total"] / total - 1) < 0.04
+    assert c["wall"] > 0 and c["dummy"] > 0
+
+
+def test_centreline_length_and_layout(cases_dir):
+    case = load_case(cases_dir / "bend" / "h058.toml")
+    s, xy = bend_centreline(case.bend, 0.05)
+    assert s[-1] == pytest.approx(9.725, abs=0.05)
+    assert xy[0, 0] == 0.0 and xy[1, -1] == pytest.approx(1.22 + 0.2475 + 2.92, abs=0.05)
+    names = [p["name"] for p in case.pressure_probe]
+    assert names[:15] == [f"{g}{k}" for g in "ABC" for k in range(1, 6)]
+
+
+def test_geometry_walls_complete_no_fluid_in_walls(cases_dir):
+    case = load_case(cases_dir / "bend" / "h058.toml", spacing=0.05)
+    p, dom = build_particles(case)
+    l0 = case.l0
+    fl = p.ptype == FLUID
+    # every fluid particle lies inside the open boxes
+    inside = np.zeros(p.n, bool)
+    for lo, hi in bend_boxes(case.bend):
+        inside |= np.all((p.pos > lo[:, None]) & (p.pos < hi[:, None]), axis=0)
+    assert np.all(inside[fl])
+    # complete layers: the number density of every fluid particle away from the free surface
+    # equals n0 of the lattice (walls and dummies fill its neighbourhood exactly)
+    from mpsflow.run import make_simulation
+
+    sim = make_simulation(case)
+    n0 = lattice_constants(3, l0, 2.1 * l0, 2.1 * l0).n0
+    # (away from the free surface and from the gate: the open channel mouth at x = reservoir_length)
+    deep = fl & (p.pos[2] < case.bend["water_depth"] - 3 * l0) & (p.pos[0] < case.bend["reservoir_length"] - 3 * l0)
+    assert deep.sum() > 100
+    np.testing.assert_allclose(sim.particles.number_density[deep], n0, rtol=1e-9)
+
+
+def test_bend_needs_3d_and_a_rim(cases_dir, tmp_path):
+    text = (cases_dir / "bend" / "h058.toml").read_text()
+    bad = tmp_path / "b.toml"
+    bad.write_text(text.replace("water_depth = 0.58", "water_depth = 1.2"))
+    with pytest.raises(CaseError, match=r"\[bend.water_depth\]"):
+        load_case(bad)
+    bad.write_text(text.replace("dimension = 3", "dimension = 2"))
+    with pytest.raises(CaseError, match=r"\[bend\]"):
+        load_case(bad)
+
+
+def test_probes_on_still_water(cases_dir, tmp_path):
+    """Water below the channel bottom stays in the reservoir: the gauge reads the depth within
+    0.5 l0 and a floor probe rho g (h - z) within 5 % (mean over the last 0.1 s)."""
+    out = tmp_path / "still"
+    case = cases_dir / "bend" / "h058.toml"
+    rc = main(["run", str(case), "--out", str(out), "--spacing", "0.08", "--end-time", "0.4", "--no-progress",
+               "--set", "bend.water_depth=0.32", "--set", "bend.wall_probes=false",
+               "--set", "pressure_probe=[{name = \"p_floor\", position = [1.2, 1.2, 0.12]}]",
+               "--set", "bend.profile_times=[0.3]"])
+    assert rc == 0
+    lines = (out / "probes.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    rows = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
+    late = rows[:, 0] > 0.3
+    h = rows[late, head.index("h_reservoir")]
+    assert np.all(np.abs(h - 0.32) <= 0.5 * 0.08)
+    p = rows[late, head.index("p_floor")].mean()
+    assert p == pytest.approx(1000 * 9.81 * (0.32 - 0.12), rel=0.05)
+    prof = (out / "centreline_profiles.csv").read_text().splitlines()
+    assert prof[1].startswith("s,x,y,h_t0.3")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["lost_particles"] == 0
+    # figures: rendered headless, non-empty, listed in the summary
+    assert main(["plot", str(out)]) == 0
+    for name in ("probes.png", "probe_maxima.csv", "centreline_profiles.png", "snapshot_t0.3.png",
+                 "surface_velocity_t0.3.png", "surface_velocity_t0.3.csv"):
+        f = out / "figures" / name
+        assert f.exists() and f.stat().st_size > 100, name
+    assert (out / "figures" / "probes.png").read_bytes()[:4] == b"\x89PNG"
+    assert "figures/probes.png" in json.loads((out / "summary.json").read_text())["figures"]
+    png = tmp_path / "maxima.png"
+    assert main(["plot", str(out), str(out), "--maxima", str(png)]) == 0
+    assert png.stat().st_size > 1000
+
+
+def test_case_as_run_reloads_to_the_same_case(cases_dir, tmp_path):
+    """DIR/case.toml (what --resume reads) is the same case: geometry section, probes included."""
+    for path in (cases_dir / "bend" / "h058.toml", cases_dir / "dambreak_2d.toml"):
+        case = load_case(path, overrides=["method.gamma=0.02"], spacing=0.06 if "bend" in str(path) else None)
+        again = tmp_path / "again.toml"
+        again.write_text(case.to_toml())
+        assert load_case(again).data == case.data
