@@ -23,34 +23,13 @@ ROOT = HERE.parent
 
 
 def measure(case_path: str, warmup: int, steps: int, spacing: float | None) -> dict:
-    import numba
-    import numpy as np
+    """One thread count, in this process (see mpsflow.bench.measure)."""
+    from mpsflow.bench import measure as bench_measure
 
-    from mpsflow.config import load_case
-    from mpsflow.run import make_simulation
-
-    case = load_case(case_path, spacing=spacing)
-    sim = make_simulation(case)
-    for _ in range(warmup):
-        sim.step()
-    for k in sim.stage_seconds:
-        sim.stage_seconds[k] = 0.0
-    iters = []
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        iters.append(sim.step().ppe_iterations)
-    wall = time.perf_counter() - t0
-    n = sim.particles.n
-    total = sum(sim.stage_seconds.values())
-    return {
-        "threads": numba.get_num_threads(), "particles": sim.particles.counts(), "steps": steps,
-        "warmup_steps": warmup, "seconds_per_step": wall / steps,
-        "us_per_particle_step": wall / steps / n * 1e6,
-        "ppe_iterations_mean": float(np.mean(iters)), "ppe_iterations_max": int(np.max(iters)),
-        "us_per_particle_ppe_iteration": sim.stage_seconds["ppe_solve"] / max(sum(iters), 1) / n * 1e6,
-        "stage_share": {k: v / total for k, v in sim.stage_seconds.items()},
-        "sim_time_reached": sim.time,
-    }
+    r = bench_measure(case_path, "cpu", spacing=spacing, steps=steps, warmup=warmup)
+    r["particles"] = r.pop("counts")
+    r["warmup_steps"] = r.pop("warmup")
+    return r
 
 
 def main() -> None:

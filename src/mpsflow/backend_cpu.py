@@ -91,14 +91,10 @@ def viscosity_gravity(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_lap,
 def move(pos, vel, ptype, dt, out):
     """out = pos + dt vel for fluid particles (SPEC eq. 12 and 15); others stay."""
     for i in prange(ptype.shape[0]):
-        if ptype[i] == FLUID:
-            out[0, i] = pos[0, i] + dt * vel[0, i]
-            out[1, i] = pos[1, i] + dt * vel[1, i]
-            out[2, i] = pos[2, i] + dt * vel[2, i]
-        else:
-            out[0, i] = pos[0, i]
-            out[1, i] = pos[1, i]
-            out[2, i] = pos[2, i]
+        x, y, z = op.advance(i, pos, vel, ptype, dt)
+        out[0, i] = x
+        out[1, i] = y
+        out[2, i] = z
 
 
 @njit(parallel=True, cache=True)
@@ -135,17 +131,12 @@ def ppe_system(pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re,
 @njit(parallel=True, cache=True)
 def gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form, dt, rho, vel):
     """SPEC eq. (14): V^{n+1} = V* - (dt/rho) <grad P^{n+1}> (fluid); others at rest."""
-    c = dt / rho
     for i in prange(ptype.shape[0]):
         gx, gy, gz = op.pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form)
-        if ptype[i] == FLUID:
-            vel[0, i] = vel_star[0, i] - c * gx
-            vel[1, i] = vel_star[1, i] - c * gy
-            vel[2, i] = vel_star[2, i] - c * gz
-        else:
-            vel[0, i] = 0.0
-            vel[1, i] = 0.0
-            vel[2, i] = 0.0
+        u, v, w = op.corrected_velocity(i, vel_star, ptype, gx, gy, gz, dt / rho)
+        vel[0, i] = u
+        vel[1, i] = v
+        vel[2, i] = w
 
 
 @njit(parallel=True, cache=True)
@@ -155,11 +146,7 @@ def remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so
     lost = 0
     for i in prange(ptype.shape[0]):
         if ptype[i] == FLUID:
-            x = pos[0, i]
-            y = pos[1, i]
-            z = pos[2, i]
-            if not (x >= lo0 and x <= hi0 and y >= lo1 and y <= hi1 and z >= lo2 and z <= hi2) or \
-                    nb.inside_solid(x, y, z, solid, so0, so1, so2, inv_l0):
+            if nb.escaped(pos[0, i], pos[1, i], pos[2, i], lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0):
                 ptype[i] = GHOST
                 vel[0, i] = 0.0
                 vel[1, i] = 0.0

@@ -173,14 +173,10 @@ def k_viscosity_gravity(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_la
 def k_move(pos, vel, ptype, dt, out):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
-        if ptype[i] == FLUID:
-            out[0, i] = pos[0, i] + dt * vel[0, i]
-            out[1, i] = pos[1, i] + dt * vel[1, i]
-            out[2, i] = pos[2, i] + dt * vel[2, i]
-        else:
-            out[0, i] = pos[0, i]
-            out[1, i] = pos[1, i]
-            out[2, i] = pos[2, i]
+        x, y, z = op.advance(i, pos, vel, ptype, dt)
+        out[0, i] = x
+        out[1, i] = y
+        out[2, i] = z
 
 
 @cuda.jit
@@ -235,15 +231,10 @@ def k_gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_cou
     i = cuda.grid(1)
     if i < ptype.shape[0]:
         gx, gy, gz = op.pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form)
-        c = dt / rho
-        if ptype[i] == FLUID:
-            vel[0, i] = vel_star[0, i] - c * gx
-            vel[1, i] = vel_star[1, i] - c * gy
-            vel[2, i] = vel_star[2, i] - c * gz
-        else:
-            vel[0, i] = 0.0
-            vel[1, i] = 0.0
-            vel[2, i] = 0.0
+        u, v, w = op.corrected_velocity(i, vel_star, ptype, gx, gy, gz, dt / rho)
+        vel[0, i] = u
+        vel[1, i] = v
+        vel[2, i] = w
 
 
 @cuda.jit
@@ -252,11 +243,7 @@ def k_remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, 
     lost = 0.0
     if i < ptype.shape[0]:
         if ptype[i] == FLUID:
-            x = pos[0, i]
-            y = pos[1, i]
-            z = pos[2, i]
-            if not (x >= lo0 and x <= hi0 and y >= lo1 and y <= hi1 and z >= lo2 and z <= hi2) or \
-                    nb.inside_solid(x, y, z, solid, so0, so1, so2, inv_l0):
+            if nb.escaped(pos[0, i], pos[1, i], pos[2, i], lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0):
                 ptype[i] = GHOST
                 vel[0, i] = 0.0
                 vel[1, i] = 0.0

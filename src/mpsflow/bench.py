@@ -33,6 +33,8 @@ def measure(case_path, device, spacing=None, steps=20, warmup=5, precision="floa
     sim = make_simulation(case, device="cuda" if device == "cuda" else "cpu", precision=precision)
     for _ in range(warmup):
         sim.step()
+    for k in sim.stage_seconds:
+        sim.stage_seconds[k] = 0.0
     iters = []
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -47,7 +49,11 @@ def measure(case_path, device, spacing=None, steps=20, warmup=5, precision="floa
             "seconds_per_step": wall / steps, "us_per_particle_step": wall / steps / n * 1e6,
             "ppe_iterations_mean": float(np.mean(iters)),
             "hours_per_1000_steps": wall / steps * 1000 / 3600,
-            "hours_per_1000_steps_at_paper_size": wall / steps * 1000 / 3600 * PAPER["particles"] / n}
+            "hours_per_1000_steps_at_paper_size": wall / steps * 1000 / 3600 * PAPER["particles"] / n,
+            "ppe_iterations_max": int(np.max(iters)), "counts": sim.particles.counts(),
+            "us_per_particle_ppe_iteration": sim.stage_seconds["ppe_solve"] / max(sum(iters), 1) / n * 1e6,
+            "stage_share": {k: v / total for k, v in sim.stage_seconds.items()} if (total := sum(sim.stage_seconds.values())) else {},
+            "sim_time_reached": sim.time}
 
 
 def _child(args) -> dict:

@@ -116,3 +116,11 @@ def inside_solid(x, y, z, solid, ox, oy, oz, inv_l0):
     if i < 0 or j < 0 or k < 0 or i >= solid.shape[0] or j >= solid.shape[1] or k >= solid.shape[2]:
         return False
     return solid[i, j, k] != 0
+
+
+@register_jitable
+def escaped(x, y, z, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0):
+    """A position outside the domain box, not finite, or inside a solid beyond its wall layer."""
+    if not (x >= lo0 and x <= hi0 and y >= lo1 and y <= hi1 and z >= lo2 and z <= hi2):
+        return True
+    return inside_solid(x, y, z, solid, so0, so1, so2, inv_l0)

@@ -62,6 +62,23 @@ def viscosity_gravity(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_l
 
 
 @register_jitable
+def advance(i, pos, vel, ptype, dt):
+    """SPEC eqs. (12), (15): r + dt V for a fluid particle; walls and dummies stay where they are."""
+    if ptype[i] == FLUID:
+        return pos[0, i] + dt * vel[0, i], pos[1, i] + dt * vel[1, i], pos[2, i] + dt * vel[2, i]
+    return pos[0, i], pos[1, i], pos[2, i]
+
+
+@register_jitable
+def corrected_velocity(i, vel_star, ptype, gx, gy, gz, dt_over_rho):
+    """SPEC eq. (14): V^{n+1} = V* - (dt/rho) <grad P^{n+1}> for fluid; walls at rest."""
+    if ptype[i] == FLUID:
+        return (vel_star[0, i] - dt_over_rho * gx, vel_star[1, i] - dt_over_rho * gy,
+                vel_star[2, i] - dt_over_rho * gz)
+    return 0.0, 0.0, 0.0
+
+
+@register_jitable
 def collision(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restitution):
     """Collision model (MPS-Basic): fluid particles closer than ``dist`` that approach each other
     exchange momentum with a coefficient of restitution. Equal masses; walls do not move.
