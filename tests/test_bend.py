@@ -36,7 +36,7 @@ def test_centreline_length_and_layout(cases_dir):
 
 
 def test_geometry_walls_complete_no_fluid_in_walls(cases_dir):
-    case = load_case(cases_dir / "bend" / "h058.toml", spacing=0.05)
+    case = load_case(cases_dir / "bend" / "h058.toml", spacing=0.058)  # 1.0 / l0 not whole: no lid above the rim
     p, dom = build_particles(case)
     l0 = case.l0
     fl = p.ptype == FLUID
@@ -45,6 +45,8 @@ def test_geometry_walls_complete_no_fluid_in_walls(cases_dir):
     for lo, hi in bend_boxes(case.bend):
         inside |= np.all((p.pos > lo[:, None]) & (p.pos < hi[:, None]), axis=0)
     assert np.all(inside[fl])
+    # the top is open: no wall or dummy particle above the rim (no lid)
+    assert p.pos[2, ~fl].max() < case.bend["reservoir_height"]
     # complete layers: the number density of every fluid particle away from the free surface
     # equals n0 of the lattice (walls and dummies fill its neighbourhood exactly)
     from mpsflow.run import make_simulation
@@ -95,8 +97,12 @@ def test_probes_on_still_water(cases_dir, tmp_path):
     for name in ("probes.png", "probe_maxima.csv", "centreline_profiles.png", "snapshot_t0.3.png",
                  "surface_velocity_t0.3.png", "surface_velocity_t0.3.csv"):
         f = out / "figures" / name
-        assert f.exists() and f.stat().st_size > 100, name
+        assert f.exists() and f.stat().st_size > (1000 if name.endswith(".png") else 15), name
     assert (out / "figures" / "probes.png").read_bytes()[:4] == b"\x89PNG"
+    # still water: nothing near the bend, so the surface-velocity table has its header only
+    assert (out / "figures" / "surface_velocity_t0.3.csv").read_text().startswith("x,y,z,u,v,w,speed")
+    maxima = (out / "figures" / "probe_maxima.csv").read_text().splitlines()
+    assert maxima[0] == "probe,maximum" and maxima[1].startswith("p_floor,")
     assert "figures/probes.png" in json.loads((out / "summary.json").read_text())["figures"]
     png = tmp_path / "maxima.png"
     assert main(["plot", str(out), str(out), "--maxima", str(png)]) == 0

@@ -107,6 +107,9 @@ def _run(args) -> int:
     except RuntimeError as e:  # e.g. --device cuda without a GPU
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except MemoryError as e:
+        print(f"error: out of memory ({e}); use a coarser --spacing", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -18,6 +18,21 @@ from .config import Case, CaseError
 from .particles import DUMMY, FLUID, WALL, ParticleSet
 
 
+# Memory of a run per particle (all arrays, neighbour list and PPE matrix, float64), measured
+# on the 3D benchmark case (~1.2 kB) and the 2D dam break (~0.5 kB), with a margin.
+BYTES_PER_PARTICLE = {2: 700, 3: 1500}
+
+
+def _memory_bytes() -> int:
+    """Physical memory of this machine (bytes); a large default where it cannot be read."""
+    import os
+
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return 64 * 2**30
+
+
 @dataclass(frozen=True)
 class Domain:
     """Where fluid may be: inside the box ``lo``..``hi`` and not inside a solid beyond its wall
@@ -141,7 +156,8 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
     layers = case.walls["wall_layers"] + case.walls["dummy_layers"]
     imin = np.floor((lo - anchor) / l0 + 1e-9).astype(int) - layers
     imax = np.ceil((hi - anchor) / l0 - 1e-9).astype(int) + layers  # exclusive
-    imax[dim - 1] -= layers  # open top: no layers above the rim
+    # open top: the grid ends with the last lattice row below the rim (no layers, no lid above it)
+    imax[dim - 1] = int(np.ceil((hi[dim - 1] - anchor[dim - 1]) / l0 - 0.5 - 1e-9))
     if open_end == "y+":
         imax[1] -= layers
     elif open_end == "y-":
@@ -150,7 +166,8 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
     origin = anchor + (imin + 0.5) * l0
     lat = Lattice(origin=origin, shape=shape, l0=l0)
     npts = int(np.prod(shape))
-    if npts > 400_000_000:
+    ram = _memory_bytes()
+    if npts > 400_000_000 or npts * 12 > 0.5 * ram:
         raise CaseError(f"{case.path}: [case.spacing] l0 = {l0:g} m gives a lattice of {npts:,} points; "
                         "that is beyond this machine's memory, use a coarser spacing")
     open_mask = np.zeros(shape, dtype=bool)
@@ -175,6 +192,11 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
     ptype[(depth >= 1) & (depth <= case.walls["wall_layers"])] = WALL
     ptype[depth > case.walls["wall_layers"]] = DUMMY
     keep = ptype != 255
+    n_particles = int(np.count_nonzero(keep))
+    need = n_particles * BYTES_PER_PARTICLE[dim]
+    if need > 0.7 * ram:
+        raise CaseError(f"{case.path}: [case.spacing] l0 = {l0:g} m gives {n_particles:,} particles, about "
+                        f"{need / 2**30:.1f} GiB; this machine has {ram / 2**30:.1f} GiB: use a coarser spacing")
     idx = np.nonzero(keep)
     pos = np.zeros((3, len(idx[0])))
     for a in range(dim):
