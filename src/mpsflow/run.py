@@ -188,6 +188,9 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
         checkpoint.save(out, host, sim.backend.cell_order(sim.state), sim.step_count, sim.time, book(),
                         case.time["checkpoint_keep"])
 
+    if restored is None:
+        save_checkpoint()  # a last good state exists from the start
+
     stop = {"signal": None}
 
     def on_signal(signum, frame):
