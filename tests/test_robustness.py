@@ -1,14 +1,12 @@
 """Runs that survive: checkpoints and resume, signals, blow-up detection, lost particles."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
 import time
 
 import numpy as np
-import pytest
 
 from mpsflow import checkpoint
 from mpsflow.cli import main
