@@ -12,7 +12,7 @@ from numba import njit, prange
 
 from . import neighbours as nb
 from . import operators as op
-from .particles import FLUID, GHOST
+from .particles import FLUID
 
 NBLOCKS = 256  # fixed reduction blocks: deterministic sums for any number of threads
 
@@ -142,16 +142,10 @@ def gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count
 @njit(parallel=True, cache=True)
 def remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0):
     """Fluid particles outside the domain box, inside a solid beyond its wall layer, or with a
-    non-finite position become GHOST."""
+    non-finite position become GHOST. Returns the number of lost particles (all so far)."""
     lost = 0
     for i in prange(ptype.shape[0]):
-        if ptype[i] == FLUID:
-            if nb.escaped(pos[0, i], pos[1, i], pos[2, i], lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0):
-                ptype[i] = GHOST
-                vel[0, i] = 0.0
-                vel[1, i] = 0.0
-                vel[2, i] = 0.0
-                lost += 1
+        lost += nb.take_out_if_escaped(i, pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0)
     return lost
 
 

@@ -22,7 +22,7 @@ from numba import cuda, float64, int64
 
 from . import neighbours as nb
 from . import operators as op
-from .particles import FLUID, GHOST, ParticleSet
+from .particles import FLUID, ParticleSet
 from .pressure import solve_pcg
 
 SIM = os.environ.get("NUMBA_ENABLE_CUDASIM", "0") == "1"
@@ -242,14 +242,7 @@ def k_remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, 
     i = cuda.grid(1)
     lost = 0.0
     if i < ptype.shape[0]:
-        if ptype[i] == FLUID:
-            if nb.escaped(pos[0, i], pos[1, i], pos[2, i], lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0):
-                ptype[i] = GHOST
-                vel[0, i] = 0.0
-                vel[1, i] = 0.0
-                vel[2, i] = 0.0
-        if ptype[i] == GHOST:
-            lost = 1.0
+        lost = float(nb.take_out_if_escaped(i, pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0))
     _block_sum(lost, out, 0)
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import backend_cpu as k
-from .particles import GHOST, ParticleSet
+from .particles import ParticleSet
 from .pressure import solve_pcg
 
 
@@ -158,9 +158,8 @@ class CpuBackend:
     def remove_escaped_particles(self, s: CpuState) -> int:
         d = s.domain
         lo, hi, so = d.lo, d.hi, d.solid_origin
-        k.remove_escaped(s.p.pos, s.p.vel, s.p.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2],
-                         d.solid, so[0], so[1], so[2], 1.0 / d.l0)
-        return int(np.count_nonzero(s.p.ptype == GHOST))
+        return int(k.remove_escaped(s.p.pos, s.p.vel, s.p.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2],
+                                    d.solid, so[0], so[1], so[2], 1.0 / d.l0))
 
     def cell_order(self, s: CpuState):
         return s.sorted_idx

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from numba.extending import register_jitable
 
-from .particles import GHOST
+from .particles import FLUID, GHOST
 
 
 @dataclass(frozen=True)
@@ -123,3 +123,16 @@ def escaped(x, y, z, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0)
     if not (x >= lo0 and x <= hi0 and y >= lo1 and y <= hi1 and z >= lo2 and z <= hi2):
         return True
     return inside_solid(x, y, z, solid, so0, so1, so2, inv_l0)
+
+
+@register_jitable
+def take_out_if_escaped(i, pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0):
+    """Fluid particle i that has escaped (see :func:`escaped`) becomes lost (GHOST, at rest).
+    Returns 1 when i is lost (now or before), else 0."""
+    if ptype[i] == FLUID and escaped(pos[0, i], pos[1, i], pos[2, i], lo0, lo1, lo2, hi0, hi1, hi2,
+                                     solid, so0, so1, so2, inv_l0):
+        ptype[i] = GHOST
+        vel[0, i] = 0.0
+        vel[1, i] = 0.0
+        vel[2, i] = 0.0
+    return 1 if ptype[i] == GHOST else 0
