@@ -4,37 +4,10 @@ import numpy as np
 import pytest
 
 from mpsflow.config import load_case
-from mpsflow.particles import FLUID
 from mpsflow.refdata import load
 from mpsflow.run import make_simulation
-from mpsflow.validation import dambreak_front_history, koshizuka_oka, martin_moyce, rms_relative_error
-
-
-def _hydrostatic(case, t_end=1.0, t_avg=0.1):
-    """Run a still tank to t_end; pressure averaged per particle over the last t_avg seconds."""
-    sim = make_simulation(case)
-    pos0 = sim.particles.pos.copy()
-    n_total = sim.particles.n
-    acc, cnt = np.zeros(n_total), 0
-    while sim.time < t_end - 1e-9:
-        sim.step()
-        if sim.time > t_end - t_avg:
-            p = sim.fetch()
-            order = np.argsort(p.id)
-            acc += p.pressure[order]
-            cnt += 1
-    p = sim.fetch()
-    order = np.argsort(p.id)
-    assert p.n == n_total and sim.last.lost_particles == 0
-    pos, ptype = p.pos[:, order], p.ptype[order]
-    up = case.dim - 1
-    H = case.fluid[0]["max"][up]
-    fl = ptype == FLUID
-    deep = fl & (pos[up] < H - 3 * case.l0)
-    ref = case.physics["density"] * 9.81 * (H - pos[up, deep])
-    err = np.mean(np.abs(acc[deep] / cnt - ref) / ref)
-    disp = np.sqrt(((pos - pos0) ** 2).sum(axis=0))[fl] / case.l0
-    return err, disp
+from mpsflow.validation import (dambreak_front_history, hydrostatic_run, koshizuka_oka, martin_moyce,
+                               rms_relative_error)
 
 
 @pytest.mark.parametrize("name,tol", [("hydrostatic_2d", 0.03), ("hydrostatic_3d", 0.03)])
@@ -44,7 +17,9 @@ def test_hydrostatic_pressure(cases_dir, name, tol):
     every particle; the solver does not meet that (surface particles drift up to ~3.6 l0, the lattice
     rearranges by ~0.6-0.8 l0 on average); here we only guard against blow-up."""
     case = load_case(cases_dir / f"{name}.toml")
-    err, disp = _hydrostatic(case)
+    r = hydrostatic_run(case)
+    assert r["n_end"] == r["n_start"] and r["lost"] == 0
+    err, disp = r["error"], r["displacement"]
     print(f"{name}: mean relative pressure error {err:.4f}; displacement max {disp.max():.2f} l0, mean {disp.mean():.2f} l0")
     assert err <= tol
     assert disp.mean() < 1.5 and disp.max() < 6.0

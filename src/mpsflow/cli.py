@@ -45,6 +45,15 @@ def _parser() -> argparse.ArgumentParser:
     from .bench import add_arguments
 
     add_arguments(b)
+    v = sub.add_parser("validate", help="run the validation suite and write a report",
+                       description="Run the validation suite (hydrostatics 2D/3D, 2D dam break against Martin & Moyce "
+                                   "and Koshizuka & Oka, Ritter's dry bed, convergence with l0, the bend case) and "
+                                   "write DIR/report.html, DIR/report.json and DIR/figures/*.png. Run it from the "
+                                   "repository root (it reads cases/*.toml). Exit status 0 when every check passes, "
+                                   "1 when one fails.")
+    from .validate import add_arguments as add_validate_arguments
+
+    add_validate_arguments(v)
     return ap
 
 
@@ -65,6 +74,10 @@ def main(argv=None) -> int:
             return 2
         print("\n".join(str(p) for p in made))
         return 0
+    if args.command == "validate":
+        from .validate import run_validate
+
+        return run_validate(args)
     if args.command == "bench":
         from .bench import run_bench
 

@@ -76,7 +76,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "surface_low": Key("float", 0.80, "n* <= surface_low n0: free surface (SPEC eq. 8)", _fraction),
         "surface_high": Key("float", 0.97, "n* >= surface_high n0: interior (SPEC §3)", _fraction),
         "surface_alpha": Key("float", 0.9, "alpha = surface_alpha * abs(F0) (SPEC eq. 10)", _positive),
-        "pressure_gradient": Key("choice", "symmetric", "gradient model: 'symmetric' (P_j + P_i), SPEC eq. 5, the paper's; 'minimum' (P_j - P_min), Koshizuka & Oka", choices=("symmetric", "minimum")),
+        "pressure_gradient": Key("choice", "symmetric", "gradient model: 'symmetric' (P_j + P_i), SPEC eq. 5, the paper's (unstable in the 2D dam break at l0 = a/60, docs/method.md); 'minimum' (P_j - P_min), Koshizuka & Oka (stable there, but 7 % hydrostatic error in 2D)", choices=("symmetric", "minimum")),
         "gamma": Key("float", 0.01, "weight of the number-density part of the mixed PPE source (SPEC eq. 13)", _gamma),
         "solver": Key("choice", "jacobi_cg", "linear solver of the PPE", choices=("jacobi_cg", "cg")),
         "tolerance": Key("float", 1e-7, "relative residual tolerance of the PPE solve", _positive),

@@ -37,15 +37,111 @@ def koshizuka_oka(t_max: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
     return d["T"][m], d["Z"][m]
 
 
-def dambreak_front_history(sim, column_width: float, t_nd_end: float, every: int = 10):
-    """Step ``sim`` to T = t sqrt(2g/a) = t_nd_end, sampling the front: returns (T, Z)."""
+def residual_height(p: ParticleSet, probes, wall_x: float, l0: float, y_mid: float = 0.0) -> float:
+    """Height of the water column at the back wall: a level gauge l0/2 from the wall (3D: at
+    y = ``y_mid``)."""
+    return float(probes.levels_at(p, [np.array([wall_x + 0.5 * l0, y_mid])], [l0])[0])
+
+
+def dambreak_history(sim, column_width: float, t_nd_end: float, every: int = 10, check=None):
+    """Step ``sim`` to T = t sqrt(2g/a) = t_nd_end, sampling the front and the column height at
+    the back wall: returns (T, Z = x_front / a, h_wall / H0) with H0 the initial column height.
+    ``check(stats)`` is called after every step (e.g. to stop an unstable run)."""
+    from .probes import Probes
+
+    case = sim.case
+    up = case.dim - 1
     g = float(np.sqrt(sum(x * x for x in sim.params.gravity)))
     scale = np.sqrt(2.0 * g / column_width)
-    floor = sim.case.tank["inner_min"][sim.case.dim - 1]
-    T, Z = [0.0], [surge_front(sim.fetch(), sim.case.dim, floor, sim.case.l0) / column_width]
+    floor = case.tank["inner_min"][up]
+    wall_x = case.tank["inner_min"][0]
+    y_mid = 0.5 * (case.tank["inner_min"][1] + case.tank["inner_max"][1]) if case.dim == 3 else 0.0
+    h0 = case.fluid[0]["max"][up] - case.fluid[0]["min"][up]
+    probes = Probes(case, sim.params.consts.n0)
+
+    def sample(T, Z, H):
+        p = sim.fetch()
+        T.append(sim.time * scale)
+        Z.append(surge_front(p, case.dim, floor, case.l0) / column_width)
+        H.append((residual_height(p, probes, wall_x, case.l0, y_mid) - floor) / h0)
+
+    T, Z, H = [], [], []
+    sample(T, Z, H)
     while sim.time * scale < t_nd_end:
-        sim.step()
+        st = sim.step()
+        if check is not None:
+            check(st)
         if sim.step_count % every == 0:
-            T.append(sim.time * scale)
-            Z.append(surge_front(sim.fetch(), sim.case.dim, floor, sim.case.l0) / column_width)
-    return np.array(T), np.array(Z)
+            sample(T, Z, H)
+    return np.array(T), np.array(Z), np.array(H)
+
+
+def dambreak_front_history(sim, column_width: float, t_nd_end: float, every: int = 10):
+    """(T, Z) of :func:`dambreak_history`."""
+    T, Z, _ = dambreak_history(sim, column_width, t_nd_end, every)
+    return T, Z
+
+
+def residual_height_reference() -> tuple[np.ndarray, np.ndarray]:
+    """Martin & Moyce residual column height at the back wall, h / H0 against t sqrt(g/a) (the
+    jax-sph digitisation; its front, in the same file, matches the pysph set when T = sqrt(2) t_nd,
+    so its time is t sqrt(g/a) and we take the same for the height)."""
+    d = load("martin_moyce_front_and_height_jaxsph")
+    m = d["quantity"] == "height"
+    return d["t_nd"][m].astype(float), d["value"][m].astype(float)
+
+
+def ritter_depth(x, t: float, h0: float, g: float = 9.81) -> np.ndarray:
+    """Ritter (1892) dry-bed depth h(x, t), dam at x = 0 (SPEC §7; shared/data README)."""
+    x = np.asarray(x, dtype=float)
+    c0 = np.sqrt(g * h0)
+    h = (2.0 * c0 - x / t) ** 2 / (9.0 * g)
+    return np.where(x <= -c0 * t, h0, np.where(x >= 2.0 * c0 * t, 0.0, h))
+
+
+def ritter_position_of_depth(h: float, t: float, h0: float, g: float = 9.81) -> float:
+    """Where Ritter's depth equals ``h`` (inside the fan): x = t (2 c0 - 3 sqrt(g h))."""
+    return t * (2.0 * np.sqrt(g * h0) - 3.0 * np.sqrt(g * h))
+
+
+def self_convergence(T_grid, histories, ratio: float) -> dict:
+    """Differences between successive spacings of a quantity sampled on ``T_grid``: RMS of
+    Z_k - Z_(k+1) and the observed order log(d_01 / d_12) / log(ratio) (spacings coarse to fine)."""
+    zs = [np.interp(T_grid, T, Z) for T, Z in histories]
+    diffs = [float(np.sqrt(np.mean((a - b) ** 2))) for a, b in zip(zs, zs[1:])]
+    order = float(np.log(diffs[0] / diffs[1]) / np.log(ratio)) if len(diffs) > 1 and diffs[1] > 0 else float("nan")
+    return {"differences": diffs, "observed_order": order}
+
+
+def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None) -> dict:
+    """Run a still tank to ``t_end``; each particle's pressure averaged over the last ``t_avg`` s.
+
+    Returns the fluid particles deeper than 3 l0 (``depth``, ``pressure``, ``reference`` =
+    rho g (H - z)), their mean relative pressure error ``error``, every fluid particle's
+    displacement in l0 (``displacement``) and the particle counts before and after."""
+    from .run import make_simulation
+
+    sim = make_simulation(case)
+    pos0 = sim.particles.pos.copy()
+    n_start = sim.particles.n
+    acc, cnt = np.zeros(n_start), 0
+    while sim.time < t_end - 1e-9:
+        st = sim.step()
+        if check is not None:
+            check(sim, st)
+        if sim.time > t_end - t_avg:
+            p = sim.fetch()
+            acc += p.pressure[np.argsort(p.id)]
+            cnt += 1
+    p = sim.fetch()
+    order = np.argsort(p.id)
+    pos, ptype = p.pos[:, order], p.ptype[order]
+    up = case.dim - 1
+    H = case.fluid[0]["max"][up]
+    fl = ptype == FLUID
+    deep = fl & (pos[up] < H - 3 * case.l0)
+    ref = case.physics["density"] * float(np.linalg.norm(case.physics["gravity"])) * (H - pos[up, deep])
+    pm = acc[deep] / max(cnt, 1)
+    return {"error": float(np.mean(np.abs(pm - ref) / ref)), "depth": H - pos[up, deep], "pressure": pm,
+            "reference": ref, "displacement": np.sqrt(((pos - pos0) ** 2).sum(axis=0))[fl] / case.l0,
+            "n_start": n_start, "n_end": p.n, "lost": sim.last.lost_particles, "H": H}

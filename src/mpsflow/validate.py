@@ -1,0 +1,624 @@
+"""``mpsflow validate``: the validation suite (SPEC §7 and the bend case, SPEC §6) and its report.
+
+Each check runs its cases, measures, compares with its reference (the data of ``shared/data``
+copied into ``mpsflow/refdata``, or a closed-form solution), draws the result against the
+reference and its error, and returns a record: metrics (value, tolerance, pass/fail), run time,
+settings, figures. ``report.json`` and ``report.html`` (figures beside it, in ``figures/``) are
+written from these records alone; no number in the report is typed in.
+
+Checks: ``hydrostatic_2d``, ``hydrostatic_3d``, ``dambreak_2d``, ``ritter``, ``convergence``,
+``bend``. ``--quick`` (the default, ≤ 10 minutes on 2 cores) and ``--full`` differ only in
+spacings and in how much of the bend case runs (see ``MODES``).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .output import atomic_write
+
+#: Settings of the two modes. Spacings of the dam breaks are given as divisions of the column
+#: width a (l0 = a / N); the bend depths map to the l0 that makes each depth whole layers.
+MODES = {
+    "quick": {
+        "hydrostatic": {"t_end": 1.0, "t_avg": 0.1, "spacing_2d": 0.01, "spacing_3d": 0.01},
+        "dambreak_2d": {"divisions": 30, "T_end": 4.5},
+        "ritter": {"spacing": 0.01, "times": [0.5, 0.625, 0.75, 0.875, 1.0]},
+        "convergence": {"divisions_2d": [20, 30, 45], "T_end_2d": 3.0,
+                        "divisions_3d": [8, 12, 18], "T_end_3d": 1.5},
+        "bend": {"depths": {"0.58": 0.058}, "end_time": 4.0, "profile_times": [3.0]},
+    },
+    "full": {
+        "hydrostatic": {"t_end": 1.0, "t_avg": 0.1, "spacing_2d": 0.005, "spacing_3d": 0.0075},
+        "dambreak_2d": {"divisions": 45, "T_end": 4.5},
+        "ritter": {"spacing": 0.005, "times": [0.5, 0.625, 0.75, 0.875, 1.0]},
+        "convergence": {"divisions_2d": [30, 45, 67.5], "T_end_2d": 3.0,
+                        "divisions_3d": [12, 18, 27], "T_end_3d": 1.5},
+        "bend": {"depths": {"0.58": 0.058, "0.68": 0.68 / 12, "0.78": 0.06}, "end_time": 8.0,
+                 "profile_times": [3.0, 5.0, 7.0]},
+    },
+}
+#: What each mode takes on the 2-core development machine (measured, see docs/validation).
+MODE_TIME = {"quick": "about 8 minutes", "full": "about an hour (estimated from its parts)"}
+
+#: The paper's readings of the bend case (SPEC §6), listed beside the measured values.
+PAPER_BEND = {
+    3.0: "the front passes the bend; the highest level near x = 6.7 m (blocking by the bend)",
+    5.0: "two peaks, up- and downstream of the bend; backflow at the channel end and at the bend",
+    7.0: "a high-water zone over x = 5.7-7.2 m; two developed low-speed regions",
+}
+
+
+def _cases_dir() -> Path:
+    """The shipped case files: ``./cases`` (the repository root), else ``cases/`` of the source tree."""
+    for c in (Path.cwd() / "cases", Path(__file__).resolve().parents[2] / "cases"):
+        if (c / "dambreak_2d.toml").exists():
+            return c
+    raise FileNotFoundError("the case files (cases/*.toml) were not found in ./cases: run mpsflow validate from "
+                            "the repository root")
+
+
+def metric(name, value, unit="", tolerance=None, compare="<=", reference=""):
+    """One measured number, with its tolerance and verdict (``passed`` None: reported only)."""
+    value = float(value)
+    passed = None
+    if tolerance is not None:
+        passed = bool(math.isfinite(value) and (value <= tolerance if compare == "<=" else value >= tolerance))
+    return {"name": name, "value": value, "unit": unit, "tolerance": tolerance, "compare": compare,
+            "passed": passed, "reference": reference}
+
+
+class Suite:
+    """Runs the checks of one mode into ``out`` and keeps their records."""
+
+    def __init__(self, out: Path, mode: str = "quick", log=print):
+        self.out, self.mode, self.log = Path(out), mode, log
+        self.settings = MODES[mode]
+        self.figdir = self.out / "figures"
+        self.figdir.mkdir(parents=True, exist_ok=True)
+        self.cases = _cases_dir()
+        self.records: list[dict] = []
+        self.cache: dict = {}  # dam-break histories shared by checks
+
+    # -- helpers -----------------------------------------------------------------------------
+    def case(self, name, spacing=None, overrides=()):
+        from .config import load_case
+
+        return load_case(self.cases / f"{name}.toml", overrides=list(overrides), spacing=spacing)
+
+    def figure(self, fig, name: str) -> str:
+        from .plot import _plt
+
+        path = self.figdir / name
+        fig.savefig(path, dpi=80)
+        _plt().close(fig)
+        return f"figures/{name}"
+
+    def dambreak(self, name: str, a: float, divisions: int, T_end: float):
+        """(T, Z, h/H0) of the dam break ``name`` at l0 = a / divisions, to T = t sqrt(2g/a)."""
+        from .run import check_stability, make_simulation
+        from .validation import dambreak_history
+
+        key = (name, divisions)
+        have = self.cache.get(key)
+        if have is not None and have[0][-1] >= T_end - 1e-9:
+            T, Z, H = have
+            m = T <= T_end + 1e-9
+            return T[m], Z[m], H[m]
+        case = self.case(name, spacing=a / divisions)
+        sim = make_simulation(case)
+        n0 = sim.particles.n
+        hist = dambreak_history(sim, a, T_end, check=lambda st: check_stability(sim, st))
+        if sim.particles.n != n0 or sim.last.lost_particles:
+            self.log(f"  {name} a/{divisions}: {sim.last.lost_particles} particles lost")
+        self.cache[key] = hist
+        return hist
+
+    # -- checks ------------------------------------------------------------------------------
+    def hydrostatic(self, dim: int) -> dict:
+        from .plot import _plt
+        from .run import check_stability
+        from .validation import hydrostatic_run
+
+        s = self.settings["hydrostatic"]
+        case = self.case(f"hydrostatic_{dim}d", spacing=s[f"spacing_{dim}d"])
+        r = hydrostatic_run(case, s["t_end"], s["t_avg"], check=check_stability)
+        l0 = case.l0
+        plt = _plt()
+        fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
+        d = np.linspace(0, r["H"], 50)
+        rho_g = case.physics["density"] * float(np.linalg.norm(case.physics["gravity"]))
+        axs[0].plot(r["pressure"], r["depth"], ".", ms=2, label="fluid particles (mean over the last %g s)" % s["t_avg"])
+        axs[0].plot(rho_g * d, d, "k-", lw=1, label="ρ g (H − z)")
+        axs[0].invert_yaxis()
+        axs[0].set_xlabel("pressure [Pa]")
+        axs[0].set_ylabel("depth H − z [m]")
+        axs[0].legend(fontsize=7)
+        layer = np.round(r["depth"] / l0).astype(int)
+        rel = (r["pressure"] - r["reference"]) / r["reference"]
+        ls = np.unique(layer)
+        axs[1].plot([rel[layer == k].mean() * 100 for k in ls], ls * l0, "o-", ms=3)
+        axs[1].axvline(0, color="k", lw=0.6)
+        for tol in (-3, 3):
+            axs[1].axvline(tol, color="r", lw=0.6, ls="--")
+        axs[1].invert_yaxis()
+        axs[1].set_xlabel("relative pressure error, mean per layer [%] (±3 % dashed)")
+        axs[1].set_ylabel("depth [m]")
+        axs[2].hist(r["displacement"], bins=40)
+        axs[2].axvline(0.5, color="r", ls="--", lw=0.8)
+        axs[2].set_xlabel("displacement after %g s [l0] (target ≤ 0.5 dashed)" % s["t_end"])
+        axs[2].set_ylabel("fluid particles")
+        fig.suptitle(f"hydrostatics {dim}D, l0 = {l0:g} m, H = {r['H']:g} m", fontsize=9)
+        fig.tight_layout()
+        figs = [self.figure(fig, f"hydrostatic_{dim}d.png")]
+        metrics = [
+            metric("mean relative pressure error (deeper than 3 l0)", r["error"], "", 0.03, reference="ρ g (H − z)"),
+            metric("largest fluid displacement", r["displacement"].max(), "l0", 0.5, reference="still water"),
+            metric("mean fluid displacement", r["displacement"].mean(), "l0"),
+            metric("particles lost", r["lost"], "", 0, reference="mass conservation"),
+        ]
+        return {"title": f"Hydrostatic pressure, still tank, {dim}D",
+                "settings": {"case": f"cases/hydrostatic_{dim}d.toml", "l0": l0, "dt": case.time["dt"],
+                             "t_end": s["t_end"], "particles": r["n_start"]},
+                "metrics": metrics, "figures": figs,
+                "notes": "Pressure of every fluid particle deeper than 3 l0, averaged over the last "
+                         f"{s['t_avg']:g} s, against ρ g (H − z) (shared/data/hydrostatic_check.csv states the formula). "
+                         "The displacement target (≤ 0.5 l0 for every particle) is issue 2's."}
+
+    def dambreak_2d(self) -> dict:
+        from .plot import _plt
+        from .validation import koshizuka_oka, martin_moyce, residual_height_reference, rms_relative_error
+
+        s = self.settings["dambreak_2d"]
+        a = 0.15
+        T, Z, H = self.dambreak("dambreak_2d", a, s["divisions"], s["T_end"])
+        mm = martin_moyce(3.0)
+        ko = koshizuka_oka(3.0)
+        t_h, h_ref = residual_height_reference()
+        tn = T / math.sqrt(2.0)  # t sqrt(g/a)
+        keep = (t_h <= tn[-1]) & (t_h > 0)
+        front = T <= 3.0 + 1e-9
+        metrics = [metric(f"front RMS relative error vs Martin & Moyce a = {w:g} in (T ≤ 3)",
+                          rms_relative_error(T[front], Z[front], t, z), "", 0.10,
+                          reference="martin_moyce_1952_surge_front_pysph.csv") for w, (t, z) in mm.items()]
+        metrics.append(metric("front RMS relative error vs Koshizuka & Oka (T ≤ 3)",
+                              rms_relative_error(T[front], Z[front], *ko), "", 0.10,
+                              reference="koshizuka_oka_1996_surge_front_pysph.csv"))
+        metrics.append(metric(f"residual column height RMS relative error (t √(g/a) ≤ {t_h[keep].max():g})",
+                              rms_relative_error(tn, H, t_h[keep], h_ref[keep]), "", 0.10,
+                              reference="martin_moyce_front_and_height_jaxsph.csv (height)"))
+        plt = _plt()
+        fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
+        axs[0].plot(T[front], Z[front], "k-", lw=1.2, label=f"mpsflow, l0 = a/{s['divisions']}")
+        for (w, (t, z)), mk in zip(mm.items(), ("o", "s")):
+            axs[0].plot(t, z, mk, mfc="none", label=f"Martin & Moyce a = {w:g} in")
+        axs[0].plot(*ko, "^", mfc="none", label="Koshizuka & Oka")
+        axs[0].set_xlabel("T = t √(2g/a)")
+        axs[0].set_ylabel("Z = x_front / a")
+        axs[0].legend(fontsize=7)
+        axs[1].plot(tn, H, "k-", lw=1.2, label="mpsflow")
+        axs[1].plot(t_h, h_ref, "o", mfc="none", label="Martin & Moyce (jax-sph digitisation)")
+        axs[1].set_xlabel("t √(g/a)")
+        axs[1].set_ylabel("h(back wall) / 2a")
+        axs[1].legend(fontsize=7)
+        for (w, (t, z)), mk in zip(mm.items(), ("o", "s")):
+            axs[2].plot(t, (np.interp(t, T, Z) - z) / z * 100, mk + "-", mfc="none", label=f"vs M&M {w:g} in")
+        axs[2].plot(ko[0], (np.interp(ko[0], T, Z) - ko[1]) / ko[1] * 100, "^-", mfc="none", label="vs K&O")
+        axs[2].plot(t_h[keep] * math.sqrt(2), (np.interp(t_h[keep], tn, H) - h_ref[keep]) / h_ref[keep] * 100,
+                    "d-", mfc="none", label="height vs M&M")
+        axs[2].axhline(0, color="k", lw=0.6)
+        axs[2].set_xlabel("T = t √(2g/a)")
+        axs[2].set_ylabel("relative error [%]")
+        axs[2].legend(fontsize=7)
+        fig.suptitle(f"2D dam break, a = {a} m, height 2a, l0 = a/{s['divisions']}", fontsize=9)
+        fig.tight_layout()
+        return {"title": "2D dam break: surge front and residual column (Martin & Moyce 1952, Koshizuka & Oka 1996)",
+                "settings": {"case": "cases/dambreak_2d.toml", "a": a, "l0": a / s["divisions"], "T_end": s["T_end"]},
+                "metrics": metrics, "figures": [self.figure(fig, "dambreak_2d.png")],
+                "notes": "Front: the farthest fluid particle within 4 l0 of the floor, + l0/2. Column height: "
+                         "the level gauge l0/2 from the back wall. The height file's time axis is taken as "
+                         "t √(g/a): its front points, in the same file, coincide with the pysph Martin & Moyce "
+                         "set when T = √2 t_nd. Tolerance 10 % (issue 2's target for the front)."}
+
+    def ritter(self) -> dict:
+        from .plot import _plt
+        from .probes import Probes
+        from .refdata import load
+        from .run import check_stability, make_simulation
+        from .validation import ritter_depth, ritter_position_of_depth, surge_front
+
+        s = self.settings["ritter"]
+        case = self.case("ritter_2d", spacing=s["spacing"])
+        l0, dt = case.l0, case.time["dt"]
+        h0 = case.fluid[0]["max"][1]
+        g = float(np.linalg.norm(case.physics["gravity"]))
+        c0 = math.sqrt(g * h0)
+        lo, hi = case.tank["inner_min"][0], case.tank["inner_max"][0]
+        L = -lo
+        sim = make_simulation(case)
+        probes = Probes(case, sim.params.consts.n0)
+        xs = np.arange(lo + 0.5 * l0, hi, 0.5 * l0)
+        rows, profiles = [], []
+        for t in s["times"]:
+            while sim.time < t - 0.5 * dt:
+                check_stability(sim, sim.step())
+            p = sim.fetch()
+            h = probes.levels_at(p, [np.array([x]) for x in xs], [l0] * len(xs), dry=0.0)
+            fan = (xs >= -c0 * t) & (xs <= c0 * t)
+            front = surge_front(p, 2, 0.0, l0)
+            x_l0 = ritter_position_of_depth(l0, t, h0, g)
+            rows.append({"t": t, "t_nd": t * math.sqrt(g / h0),
+                         "profile_rms_over_h0": float(np.sqrt(np.mean((h[fan] - ritter_depth(xs[fan], t, h0, g)) ** 2)) / h0),
+                         "dam_depth": float(np.interp(0.0, xs, h)), "front": front, "ritter_front_h_l0": x_l0,
+                         "ritter_front_ideal": 2 * c0 * t})
+            profiles.append((t, h))
+        data = load("ritter1892_dry_dambreak_checkpoints")
+        m = np.isclose(data["h0_m"], h0) & np.isin(np.round(data["t_s"], 6), np.round(s["times"], 6))
+        checkpoints = [{"t": float(t), "location": str(loc), "x": float(x), "h_ritter": float(hr),
+                        "h_mpsflow": float(np.interp(x, xs, dict(profiles)[float(t)]))}
+                       for t, loc, x, hr in zip(data["t_s"][m], data["location"][m], data["x_m"][m], data["h_m"][m])
+                       if "front" not in str(loc)]
+        prof = np.mean([r["profile_rms_over_h0"] for r in rows])
+        dam = np.mean([abs(r["dam_depth"] - 4 * h0 / 9) / (4 * h0 / 9) for r in rows])
+        fr = np.mean([abs(r["front"] - r["ritter_front_h_l0"]) / r["ritter_front_h_l0"] for r in rows])
+        ideal = np.mean([r["front"] / r["ritter_front_ideal"] for r in rows])
+        metrics = [
+            metric("depth profile RMS error / h0 over the fan −c0 t ≤ x ≤ c0 t (mean over the window)", prof, "", 0.05,
+                   reference="Ritter (1892)"),
+            metric("dam-site depth relative error vs 4 h0 / 9 (mean over the window)", dam, "", 0.10,
+                   reference="Ritter (1892)"),
+            metric("front relative error vs Ritter's x where h = l0 (mean over the window)", fr, "", 0.10,
+                   reference="Ritter (1892)"),
+            metric("front / ideal front 2 c0 t (mean over the window)", ideal, ""),
+        ]
+        if checkpoints:
+            metrics.append(metric("largest |h − h_Ritter| / h0 at the data file's check points",
+                                  max(abs(c["h_mpsflow"] - c["h_ritter"]) for c in checkpoints) / h0, "", 0.10,
+                                  reference="ritter1892_dry_dambreak_checkpoints.csv"))
+        plt = _plt()
+        fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
+        for (t, h), col in zip(profiles, plt.cm.viridis(np.linspace(0, 0.9, len(profiles)))):
+            axs[0].plot(xs, h, "-", color=col, lw=1, label=f"t = {t:g} s")
+            axs[0].plot(xs, ritter_depth(xs, t, h0, g), "--", color=col, lw=0.8)
+            axs[2].plot(xs, (h - ritter_depth(xs, t, h0, g)) / h0 * 100, "-", color=col, lw=0.8, label=f"t = {t:g} s")
+        for c in checkpoints:
+            axs[0].plot(c["x"], c["h_ritter"], "kx", ms=5)
+        axs[0].set_xlabel("x [m] (dam at 0)")
+        axs[0].set_ylabel("depth h [m]")
+        axs[0].set_title("mpsflow (solid), Ritter (dashed), data check points (x)", fontsize=8)
+        axs[0].legend(fontsize=7)
+        ts = np.array([r["t"] for r in rows])
+        axs[1].plot(ts, [r["front"] for r in rows], "ko-", label="mpsflow front")
+        axs[1].plot(ts, [r["ritter_front_h_l0"] for r in rows], "b--", label="Ritter: where h = l0")
+        axs[1].plot(ts, [r["ritter_front_ideal"] for r in rows], "r:", label="Ritter: 2 c0 t (h → 0)")
+        axs[1].set_xlabel("t [s]")
+        axs[1].set_ylabel("front x [m]")
+        axs[1].legend(fontsize=7)
+        axs[2].axhline(0, color="k", lw=0.6)
+        axs[2].set_xlim(-c0 * ts[-1] * 1.3, 2 * c0 * ts[-1])
+        axs[2].set_xlabel("x [m]")
+        axs[2].set_ylabel("(h − h_Ritter) / h0 [%]")
+        fig.suptitle(f"Ritter dry-bed dam break, h0 = {h0:g} m, l0 = {l0:g} m", fontsize=9)
+        fig.tight_layout()
+        return {"title": "Ritter's dry-bed dam break (1892): depth profile, dam-site depth, front",
+                "settings": {"case": "cases/ritter_2d.toml", "l0": l0, "dt": dt, "h0": h0, "reservoir_length": L,
+                             "window_s": [s["times"][0], s["times"][-1]]},
+                "metrics": metrics, "figures": [self.figure(fig, "ritter.png")],
+                "details": {"times": rows, "checkpoints": checkpoints},
+                "notes": (f"Comparison window {s['times'][0]:g} s ≤ t ≤ {s['times'][-1]:g} s, i.e. "
+                          f"{s['times'][0] * math.sqrt(g / h0):.1f} ≤ t √(g/h0) ≤ {s['times'][-1] * math.sqrt(g / h0):.1f}: "
+                          "Ritter's shallow-water solution assumes hydrostatic pressure, which holds only after the "
+                          "first vertical collapse of the column (a few √(h0/g)); and it holds while the rarefaction, "
+                          f"reflected from the back wall at L / c0 = {L / c0:.2f} s, has not come back. Ritter's front "
+                          "2 c0 t is the tip of a layer of vanishing depth; a particle layer is at least one l0 deep, "
+                          "so the front is compared with Ritter's position of depth l0, x = t (2 c0 − 3 √(g l0)), "
+                          "which tends to 2 c0 t as l0 → 0.")}
+
+    def convergence(self) -> dict:
+        from .plot import _plt
+        from .validation import martin_moyce, rms_relative_error, self_convergence
+
+        s = self.settings["convergence"]
+        plt = _plt()
+        fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
+        metrics, runs = [], {}
+        mm = martin_moyce(3.0)
+        for key, name, a, T_end, ax in (("2d", "dambreak_2d", 0.15, s["T_end_2d"], axs[0]),
+                                        ("3d", "dambreak_3d", 0.45, s["T_end_3d"], axs[1])):
+            divs = s[f"divisions_{key}"]
+            hist = [self.dambreak(name, a, n, T_end)[:2] for n in divs]
+            ratio = divs[1] / divs[0]
+            Tg = np.linspace(0.2, T_end, 60)
+            sc = self_convergence(Tg, hist, ratio)
+            runs[key] = (divs, a, sc)
+            for n, (T, Z) in zip(divs, hist):
+                m = T <= T_end + 1e-9
+                ax.plot(T[m], Z[m], lw=1, label=f"l0 = a/{n:g}")
+            if key == "2d":
+                for (w, (t, z)), mk in zip(mm.items(), ("o", "s")):
+                    ax.plot(t, z, mk, mfc="none", color="k", label=f"Martin & Moyce {w:g} in")
+                for n, (T, Z) in zip(divs, hist):
+                    metrics.append(metric(f"2D front RMS relative error vs Martin & Moyce 1.125 in, l0 = a/{n:g}",
+                                          rms_relative_error(T, Z, *mm[1.125]), ""))
+            ax.set_xlabel("T = t √(2g/a)")
+            ax.set_ylabel("Z = x_front / a")
+            ax.set_title(f"{key.upper()} dam break, a = {a} m ({name})", fontsize=8)
+            ax.legend(fontsize=7)
+            d = sc["differences"]
+            metrics.append(metric(f"{key.upper()} front: RMS |Z(a/{divs[1]:g}) − Z(a/{divs[2]:g})| ÷ "
+                                  f"RMS |Z(a/{divs[0]:g}) − Z(a/{divs[1]:g})| (error falls: < 1)",
+                                  d[1] / d[0] if d[0] > 0 else float("nan"), "", 1.0, reference="self-convergence"))
+            metrics.append(metric(f"{key.upper()} front: observed order of convergence", sc["observed_order"], ""))
+        from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+        for key, (divs, a, sc) in runs.items():
+            axs[2].loglog(divs[1:], sc["differences"], "o-", label=f"{key.upper()} front, order {sc['observed_order']:.2f}")
+        axs[2].set_xticks(sorted({n for divs, _, _ in runs.values() for n in divs[1:]}))
+        axs[2].xaxis.set_major_formatter(ScalarFormatter())
+        axs[2].xaxis.set_minor_formatter(NullFormatter())
+        axs[2].set_xlabel("a / l0 of the finer spacing of each pair")
+        axs[2].set_ylabel("RMS ΔZ between successive spacings")
+        axs[2].legend(fontsize=7)
+        fig.suptitle("convergence with l0: the dam-break front at three spacings, 2D and 3D", fontsize=9)
+        fig.tight_layout()
+        return {"title": "Convergence with the particle spacing (2D and 3D dam-break fronts)",
+                "settings": {"divisions_2d": s["divisions_2d"], "divisions_3d": s["divisions_3d"],
+                             "T_end_2d": s["T_end_2d"], "T_end_3d": s["T_end_3d"]},
+                "metrics": metrics, "figures": [self.figure(fig, "convergence.png")],
+                "notes": "No exact solution exists for the collapsing column, so the error at a spacing is "
+                         "measured against the next finer one (RMS over 0.2 ≤ T ≤ T_end); the observed order is "
+                         "log(d_coarse / d_fine) / log(ratio of spacings). 3D: cases/dambreak_3d.toml (a 0.45 m "
+                         "cube of water across the full tank width, height = width). The error against the "
+                         "experiment is listed per spacing for the 2D front."}
+
+    def bend(self) -> dict:
+        from .plot import _read_csv, plot_maxima_comparison, plot_run, probe_maxima
+        from .run import run_case
+
+        s = self.settings["bend"]
+        metrics, figs, details, dirs = [], [], {}, []
+        for depth, l0 in s["depths"].items():
+            tag = f"h{depth.replace('0.', '0')}"
+            case = self.case(f"bend/{tag}", spacing=l0,
+                             overrides=[f"bend.profile_times={list(map(float, s['profile_times']))!r}",
+                                        "time.output_interval=0.5"])
+            out = self.out / "runs" / f"bend_{tag}"
+            summary = run_case(case, out, end_time=s["end_time"], progress=False, overwrite=True, log=lambda *a: None)
+            dirs.append(out)
+            made = plot_run(out, self.figdir / f"bend_{tag}")
+            figs += [f"figures/bend_{tag}/{p.name}" for p in made if p.suffix == ".png"]
+            fluid = summary["particles"]["fluid"]
+            b = case.bend
+            head, rows = _read_csv(out / "centreline_profiles.csv")
+            peaks = {}
+            bend_wall = b["reservoir_length"] + b["reach1"] + b["channel_width"]  # s of the wall hit head-on
+            for k in range(3, len(head)):
+                col = rows[:, k]
+                chan = (rows[:, 0] > b["reservoir_length"] + 0.5) & np.isfinite(col)
+                near = chan & (rows[:, 0] >= bend_wall - 1.5 - b["channel_width"]) & (rows[:, 0] <= bend_wall + 0.5)
+                if chan.any():
+                    tp = float(head[k][3:])
+                    i = np.argmax(np.where(near, col, -np.inf)) if near.any() else 0
+                    wet = np.where(chan & (col > b["channel_bottom"] + 0.5 * case.l0))[0]
+                    peaks[tp] = {"highest_at_s": float(rows[i, 0]) if near.any() else float("nan"),
+                                 "highest_level": float(col[i]) if near.any() else float("nan"),
+                                 "front_s": float(rows[wet[-1], 0]) if len(wet) else float("nan"),
+                                 "paper": PAPER_BEND.get(tp, "")}
+            hp, pr = _read_csv(out / "probes.csv")
+            a1 = pr[:, hp.index("A1")] if "A1" in hp else None
+            wet_a = np.where(a1 > 0.5 * case.physics["density"] * 9.81 * case.l0)[0] if a1 is not None else []
+            arrival = float(pr[wet_a[0], 0]) if len(wet_a) else float("nan")
+            metrics.append(metric(f"{depth} m: fluid particles lost / fluid", summary["lost_particles"] / fluid, "", 0.01,
+                                  reference="mass conservation"))
+            metrics.append(metric(f"{depth} m: time the front reaches the bend wall (probe A1 wet)", arrival, "s",
+                                  reference="paper: the front passes the bend at 3 s"))
+            for tp, pk in peaks.items():
+                metrics.append(metric(f"{depth} m, t = {tp:g} s: highest level within 1.5 m of the bend (s = "
+                                      f"{bend_wall - 1.5 - b['channel_width']:.2f}-{bend_wall + 0.5:.2f} m) is at s",
+                                      pk["highest_at_s"], "m", reference="paper: " + pk["paper"]))
+                metrics.append(metric(f"{depth} m, t = {tp:g} s: front (last wet station) at s", pk["front_s"], "m"))
+            details[depth] = {"l0": case.l0, "particles": summary["particles"], "wall_time_s": summary["wall_time_s"],
+                              "us_per_particle_step": summary["us_per_particle_step"],
+                              "ppe_iterations_mean": summary["ppe_iterations_mean"], "profiles": peaks,
+                              "probe_maxima": probe_maxima(out)}
+        if len(dirs) > 1:
+            png = self.figdir / "bend_probe_maxima.png"
+            details["maxima_table"] = plot_maxima_comparison(dirs, png)
+            figs.append("figures/bend_probe_maxima.png")
+            depths = list(s["depths"])
+            mx = [details[d]["probe_maxima"] for d in depths]
+            wet = [n for n in mx[-1] if not n.startswith("h_") and mx[-1][n] > 0]
+            rising = [n for n in wet if all(m2[n] >= m1[n] for m1, m2 in zip(mx, mx[1:]))]
+            metrics.append(metric("share of wet wall probes whose maximum grows with the depth", len(rising) / max(len(wet), 1),
+                                  "", 1.0, compare=">=", reference="paper Fig. 7: higher level, higher pressure"))
+        return {"title": "The 90° bend (SPEC §6) at coarse spacing: centreline profiles, front, probe maxima",
+                "settings": {"depths_l0": s["depths"], "end_time": s["end_time"], "profile_times": s["profile_times"]},
+                "metrics": metrics, "figures": figs, "details": details,
+                "notes": "Coarse spacing: compare shapes and times, not decimals. The paper's readings (SPEC §6) "
+                         "are listed beside the measured positions; no experimental bend data is public "
+                         "(shared/data/README.md), so only mass conservation and the growth of the pressure "
+                         "maxima with depth carry a tolerance."}
+
+    CHECKS = ("hydrostatic_2d", "hydrostatic_3d", "dambreak_2d", "ritter", "convergence", "bend")
+
+    def run_check(self, name: str) -> dict:
+        fn = {"hydrostatic_2d": lambda: self.hydrostatic(2), "hydrostatic_3d": lambda: self.hydrostatic(3),
+              "dambreak_2d": self.dambreak_2d, "ritter": self.ritter, "convergence": self.convergence,
+              "bend": self.bend}[name]
+        from .run import Unstable
+
+        t0 = time.perf_counter()
+        try:
+            rec = fn()
+        except Unstable as e:  # the check fails; the suite goes on
+            rec = {"title": f"{name}: a run went unstable", "settings": {}, "figures": [],
+                   "metrics": [metric("runs finished without going unstable", 0.0, "", 1.0, ">=")],
+                   "notes": f"unstable: {e}"}
+            self.log(f"  {name}: unstable: {e}")
+        rec = {"name": name, **rec, "runtime_s": time.perf_counter() - t0}
+        verdicts = [m["passed"] for m in rec["metrics"] if m["passed"] is not None]
+        rec["passed"] = all(verdicts) if verdicts else None
+        self.records.append(rec)
+        return rec
+
+
+def report_dict(suite: Suite, started: str, wall: float, complete: bool, threads: int) -> dict:
+    from .run import machine_info
+
+    recs = suite.records
+    return {"mpsflow": __version__, "mode": suite.mode, "started": started, "wall_time_s": wall,
+            "complete": complete, "threads": threads, "machine": machine_info(), "settings": suite.settings,
+            "passed": sum(r["passed"] is True for r in recs), "failed": sum(r["passed"] is False for r in recs),
+            "checks": recs}
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "n/a"
+        return f"{v:.4g}"
+    return html.escape(str(v))
+
+
+def report_html(rep: dict) -> str:
+    """The report as one HTML page (figures referenced beside it, under figures/)."""
+    e = html.escape
+    verdict = {True: '<b class="ok">pass</b>', False: '<b class="bad">FAIL</b>', None: "reported"}
+    m = rep["machine"]
+    out = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>mpsflow validation report</title><style>",
+        "body{font-family:sans-serif;max-width:1250px;margin:auto;padding:1em;color:#222}"
+        "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #bbb;padding:3px 7px;font-size:13px}"
+        "th{background:#eee}.ok{color:#080}.bad{color:#b00}img{max-width:100%;border:1px solid #ddd;margin:4px 0}"
+        "p.note{font-size:13px;color:#444}code{background:#f4f4f4}",
+        "</style></head><body>",
+        f"<h1>mpsflow validation report ({e(rep['mode'])})</h1>",
+        f"<p>mpsflow {e(rep['mpsflow'])}, started {e(rep['started'])}, {rep['wall_time_s']:.0f} s wall time"
+        f"{'' if rep['complete'] else ' — <b>incomplete</b>'}; {rep['threads']} threads on {e(str(m['cpu']))} "
+        f"({m['cpus']} CPUs), Python {e(m['python'])}, NumPy {e(m['numpy'])}, Numba {e(m['numba'])}, {e(m['platform'])}.</p>",
+        f"<p>{rep['passed']} checks passed, {rep['failed']} failed. Every number below comes from the runs of this "
+        "report; tolerances are fixed in <code>mpsflow/validate.py</code>.</p>",
+        "<table><tr><th>check</th><th>verdict</th><th>run time [s]</th></tr>",
+    ]
+    for r in rep["checks"]:
+        out.append(f"<tr><td><a href='#{e(r['name'])}'>{e(r['title'])}</a></td><td>{verdict[r['passed']]}</td>"
+                   f"<td>{r['runtime_s']:.1f}</td></tr>")
+    out.append("</table>")
+    for r in rep["checks"]:
+        out.append(f"<h2 id='{e(r['name'])}'>{e(r['title'])} — {verdict[r['passed']]}</h2>")
+        out.append(f"<p class='note'>{e(r['notes'])}</p>")
+        out.append("<p class='note'>settings: " + e(json.dumps(r["settings"])) + f"; run time {r['runtime_s']:.1f} s</p>")
+        out.append("<table><tr><th>quantity</th><th>value</th><th>tolerance</th><th>verdict</th><th>reference</th></tr>")
+        for mt in r["metrics"]:
+            tol = "—" if mt["tolerance"] is None else f"{mt['compare']} {_fmt(mt['tolerance'])}"
+            out.append(f"<tr><td>{e(mt['name'])}</td><td>{_fmt(mt['value'])} {e(mt['unit'])}</td><td>{e(tol)}</td>"
+                       f"<td>{verdict[mt['passed']]}</td><td>{e(mt['reference'])}</td></tr>")
+        out.append("</table>")
+        det = r.get("details", {})
+        if r["name"] == "ritter" and det.get("checkpoints"):
+            out.append("<table><tr><th>t [s]</th><th>check point</th><th>x [m]</th><th>h Ritter [m]</th><th>h mpsflow [m]</th></tr>")
+            for c in det["checkpoints"]:
+                out.append(f"<tr><td>{c['t']:g}</td><td>{e(c['location'])}</td><td>{c['x']:.4g}</td>"
+                           f"<td>{c['h_ritter']:.4g}</td><td>{c['h_mpsflow']:.4g}</td></tr>")
+            out.append("</table>")
+        if r["name"] == "bend" and "maxima_table" in det:
+            out.append("<p>Probe maxima [Pa] for the three depths (paper Fig. 7):</p><pre>" + e(det["maxima_table"]) + "</pre>")
+        for f in r["figures"]:
+            out.append(f"<div><img src='{e(f)}' alt='{e(f)}'></div>")
+    out.append("</body></html>")
+    return "\n".join(out)
+
+
+def report_markdown(rep: dict) -> str:
+    """The report's numbers as Markdown (``report.md``), for reading on a forge."""
+    v = {True: "pass", False: "**FAIL**", None: "reported"}
+    m = rep["machine"]
+    lines = [f"# mpsflow validation report ({rep['mode']})", "",
+             f"mpsflow {rep['mpsflow']}, {rep['started']}, {rep['wall_time_s']:.0f} s on {rep['threads']} threads "
+             f"({m['cpu']}); {rep['passed']} checks passed, {rep['failed']} failed. Generated by "
+             f"`mpsflow validate --{rep['mode']}`; figures and the full page: `report.html`.", ""]
+    for r in rep["checks"]:
+        lines += [f"## {r['title']} — {v[r['passed']]} ({r['runtime_s']:.0f} s)", "",
+                  "| quantity | value | tolerance | verdict |", "|---|---|---|---|"]
+        for mt in r["metrics"]:
+            tol = "" if mt["tolerance"] is None else f"{mt['compare']} {_fmt(mt['tolerance'])}"
+            lines.append(f"| {mt['name']} | {_fmt(mt['value'])} {mt['unit']} | {tol} | {v[mt['passed']]} |")
+        lines += ["", r["notes"], ""]
+        lines += [f"![{f}]({f})" for f in r["figures"] if f.endswith(".png")] + [""]
+    return "\n".join(lines)
+
+
+def run_validate(args) -> int:
+    import numba
+
+    from .run import RunError, prepare_out_dir
+
+    mode = "full" if args.full else "quick"
+    if args.threads:
+        numba.set_num_threads(int(args.threads))
+    names = Suite.CHECKS
+    if args.only:
+        names = tuple(n.strip() for n in args.only.split(",") if n.strip())
+        bad = [n for n in names if n not in Suite.CHECKS]
+        if bad:
+            print(f"error: --only: unknown check(s) {', '.join(bad)}; the checks are {', '.join(Suite.CHECKS)}",
+                  file=sys.stderr)
+            return 2
+    out = Path(args.out)
+    try:
+        prepare_out_dir(out, args.overwrite)
+    except RunError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 3
+    try:
+        suite = Suite(out, mode, log=lambda msg: print(msg, file=sys.stderr))
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    started = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    t0 = time.perf_counter()
+    print(f"mpsflow validate --{mode} ({MODE_TIME[mode]} on 2 cores): {', '.join(names)} -> {out}", file=sys.stderr)
+
+    def write(complete):
+        rep = report_dict(suite, started, time.perf_counter() - t0, complete, numba.get_num_threads())
+        atomic_write(out / "report.json", json.dumps(rep, indent=1, default=float) + "\n")
+        atomic_write(out / "report.html", report_html(rep))
+        atomic_write(out / "report.md", report_markdown(rep))
+        return rep
+
+    for name in names:
+        print(f"  {name} ...", file=sys.stderr, flush=True)
+        rec = suite.run_check(name)
+        print(f"  {name}: {'pass' if rec['passed'] else 'FAIL' if rec['passed'] is False else 'reported'} "
+              f"({rec['runtime_s']:.0f} s)", file=sys.stderr, flush=True)
+        write(False)
+    rep = write(True)
+    print(f"{rep['passed']} passed, {rep['failed']} failed in {rep['wall_time_s']:.0f} s; report: {out / 'report.html'}")
+    for r in rep["checks"]:
+        for mt in r["metrics"]:
+            mark = {True: "pass", False: "FAIL", None: "    "}[mt["passed"]]
+            tol = "" if mt["tolerance"] is None else f" (tol {mt['compare']} {mt['tolerance']:g})"
+            print(f"  [{mark}] {r['name']}: {mt['name']} = {_fmt(mt['value'])} {mt['unit']}{tol}")
+    return 0 if rep["failed"] == 0 else 1
+
+
+def add_arguments(ap) -> None:
+    g = ap.add_mutually_exclusive_group()
+    g.add_argument("--quick", action="store_true", help="the quick suite (default; ≤ 10 minutes on 2 cores)")
+    g.add_argument("--full", action="store_true", help=f"the full suite: finer spacings, the bend at three depths "
+                                                       f"to 8 s ({MODE_TIME['full']} on 2 cores)")
+    ap.add_argument("--out", required=True, help="report folder (new or empty unless --overwrite)")
+    ap.add_argument("--only", metavar="NAMES", help="comma-separated subset of: " + ", ".join(Suite.CHECKS))
+    ap.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    ap.add_argument("--overwrite", action="store_true", help="replace an existing report folder")

@@ -1,0 +1,96 @@
+"""`mpsflow validate`: the reference solutions it uses, and a part of the quick suite end to end."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mpsflow.cli import main
+from mpsflow.refdata import load
+from mpsflow.validation import residual_height_reference, ritter_depth, ritter_position_of_depth, self_convergence
+
+
+def test_ritter_formula_matches_the_data_file():
+    d = load("ritter1892_dry_dambreak_checkpoints")
+    assert len(d["h_m"]) >= 12
+    for h0, t, x, h in zip(d["h0_m"], d["t_s"], d["x_m"], d["h_m"]):
+        assert abs(float(ritter_depth(x, t, h0)) - h) <= 1e-5 * h0 + 1e-6, (h0, t, x)
+    # the dam site is critical: h = 4 h0 / 9 at every time; the depth-l0 front lies inside the fan
+    assert np.isclose(float(ritter_depth(0.0, 0.37, 0.25)), 4 * 0.25 / 9)
+    x = ritter_position_of_depth(0.01, 0.5, 0.25)
+    assert np.isclose(float(ritter_depth(x, 0.5, 0.25)), 0.01)
+
+
+def test_self_convergence_recovers_a_known_order():
+    T = np.linspace(0, 3, 200)
+    exact = 1 + T ** 2 / 2
+    hs = [0.04, 0.02, 0.01]
+    hist = [(T, exact + 3.0 * h ** 1.5 * np.sin(T)) for h in hs]
+    sc = self_convergence(np.linspace(0.2, 3, 50), hist, ratio=2.0)
+    assert abs(sc["observed_order"] - 1.5) < 1e-6
+    assert sc["differences"][1] < sc["differences"][0]
+
+
+def test_residual_height_reference_is_the_jaxsph_column():
+    t, h = residual_height_reference()
+    assert len(t) == 9 and h[0] == 1.0 and np.all(np.diff(h) < 0) and np.all(np.diff(t) > 0)
+
+
+def test_validate_rejects_an_unknown_check(tmp_path, capsys):
+    assert main(["validate", "--only", "ritter,nonsense", "--out", str(tmp_path / "r")]) == 2
+    assert "nonsense" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+def test_validate_quick_part_writes_a_report_from_its_runs(tmp_path, monkeypatch, cases_dir):
+    """The CI part of `mpsflow validate --quick`: hydrostatics 2D and Ritter's dry bed.
+
+    Ritter (l0 = h0/25, 0.5 s <= t <= 1 s) must pass its tolerances (measured: profile RMS 4.1 % of
+    h0, dam-site depth 6.3 %, front 3.8 % from Ritter's depth-l0 position); the hydrostatic pressure
+    error must pass (1.1 %) while the displacement target (issue 2) fails — so the exit status is 1."""
+    monkeypatch.chdir(cases_dir.parent)
+    out = tmp_path / "report"
+    rc = main(["validate", "--quick", "--only", "hydrostatic_2d,ritter", "--out", str(out)])
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["complete"] and rep["mode"] == "quick" and rep["machine"]["cpus"] >= 1
+    checks = {c["name"]: c for c in rep["checks"]}
+    assert set(checks) == {"hydrostatic_2d", "ritter"}
+    ritter = checks["ritter"]
+    assert ritter["passed"], [m for m in ritter["metrics"] if m["passed"] is False]
+    by_name = {m["name"]: m for m in ritter["metrics"]}
+    prof = next(m for n, m in by_name.items() if n.startswith("depth profile"))
+    assert 0 < prof["value"] <= 0.05
+    assert len(ritter["details"]["checkpoints"]) >= 3  # the shared data's check points were used
+    hyd = {m["name"]: m for m in checks["hydrostatic_2d"]["metrics"]}
+    assert hyd["mean relative pressure error (deeper than 3 l0)"]["passed"]
+    # the verdict and exit status follow the metrics, not the other way round
+    for c in rep["checks"]:
+        verdicts = [m["passed"] for m in c["metrics"] if m["passed"] is not None]
+        assert c["passed"] == all(verdicts)
+        for m in c["metrics"]:
+            if m["tolerance"] is not None:
+                assert m["passed"] == (m["value"] <= m["tolerance"] if m["compare"] == "<=" else m["value"] >= m["tolerance"])
+    assert rc == (0 if rep["failed"] == 0 else 1)
+    page = (out / "report.html").read_text()
+    for c in rep["checks"]:
+        for f in c["figures"]:
+            png = out / f
+            assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+            assert f"src='{f}'" in page
+    assert f"{prof['value']:.4g}" in page
+
+
+@pytest.mark.slow
+def test_validate_quick_whole_suite(tmp_path, monkeypatch, cases_dir):
+    """The whole `--quick` suite (about 9 minutes on 2 cores): every check reports; the ones the
+    solver is known to pass do (hydrostatic pressure, Ritter, convergence, bend mass)."""
+    monkeypatch.chdir(cases_dir.parent)
+    out = tmp_path / "report"
+    main(["validate", "--quick", "--out", str(out)])
+    rep = json.loads((out / "report.json").read_text())
+    checks = {c["name"]: c for c in rep["checks"]}
+    assert set(checks) == {"hydrostatic_2d", "hydrostatic_3d", "dambreak_2d", "ritter", "convergence", "bend"}
+    assert checks["ritter"]["passed"] and checks["convergence"]["passed"]
+    for name in ("hydrostatic_2d", "hydrostatic_3d"):
+        assert checks[name]["metrics"][0]["passed"]
+    assert all(m["passed"] for m in checks["bend"]["metrics"] if m["passed"] is not None)
