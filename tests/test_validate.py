@@ -94,3 +94,36 @@ def test_validate_quick_whole_suite(tmp_path, monkeypatch, cases_dir):
     for name in ("hydrostatic_2d", "hydrostatic_3d"):
         assert checks[name]["metrics"][0]["passed"]
     assert all(m["passed"] for m in checks["bend"]["metrics"] if m["passed"] is not None)
+
+
+def test_convergence_check_reports_an_unstable_spacing_and_goes_on(tmp_path, monkeypatch, cases_dir):
+    """A spacing that goes unstable fails its dimension's convergence; the other is still measured."""
+    from mpsflow.run import Unstable
+    from mpsflow.validate import Suite
+
+    monkeypatch.chdir(cases_dir.parent)
+    suite = Suite(tmp_path, "quick")
+
+    def fake(name, a, divisions, T_end):
+        if name == "dambreak_2d" and divisions == suite.settings["convergence"]["divisions_2d"][-1]:
+            raise Unstable("step 9 (t = 0.1 s): speed 13 m/s above method.speed_limit")
+        T = np.linspace(0, T_end, 100)
+        return T, 1 + T ** 2 / 3 + 0.5 / divisions * np.sin(T), np.ones_like(T)
+
+    monkeypatch.setattr(suite, "dambreak", fake)
+    rec = suite.run_check("convergence")
+    assert rec["passed"] is False and "UNSTABLE" in rec["notes"] and "speed 13 m/s" in rec["notes"]
+    by = {m["name"]: m for m in rec["metrics"]}
+    assert by["2D front: every spacing ran to the end"]["passed"] is False
+    order = next(m for n, m in by.items() if n.startswith("3D front: observed order"))
+    assert abs(order["value"] - 1.0) < 1e-6  # differences ~ 1/divisions: first order
+    assert (tmp_path / rec["figures"][0]).stat().st_size > 5000
+
+
+def test_validate_device_cuda_without_a_gpu_is_a_clear_error(tmp_path, capsys, monkeypatch):
+    import mpsflow.backends as backends
+
+    monkeypatch.setattr(backends, "cuda_available", lambda: False)
+    assert main(["validate", "--device", "cuda", "--only", "ritter", "--out", str(tmp_path / "r")]) == 2
+    assert "no usable CUDA GPU" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()

@@ -48,7 +48,7 @@ MODES = {
     },
 }
 #: What each mode takes on the 2-core development machine (measured, see docs/validation).
-MODE_TIME = {"quick": "about 8 minutes", "full": "about an hour (estimated from its parts)"}
+MODE_TIME = {"quick": "about 8 minutes", "full": "about 50 minutes"}
 
 #: The paper's readings of the bend case (SPEC §6), listed beside the measured values.
 PAPER_BEND = {
@@ -80,8 +80,9 @@ def metric(name, value, unit="", tolerance=None, compare="<=", reference=""):
 class Suite:
     """Runs the checks of one mode into ``out`` and keeps their records."""
 
-    def __init__(self, out: Path, mode: str = "quick", log=print):
+    def __init__(self, out: Path, mode: str = "quick", log=print, device: str = "cpu", precision: str = "float64"):
         self.out, self.mode, self.log = Path(out), mode, log
+        self.device, self.precision = device, precision
         self.settings = MODES[mode]
         self.figdir = self.out / "figures"
         self.figdir.mkdir(parents=True, exist_ok=True)
@@ -115,7 +116,7 @@ class Suite:
             m = T <= T_end + 1e-9
             return T[m], Z[m], H[m]
         case = self.case(name, spacing=a / divisions)
-        sim = make_simulation(case)
+        sim = make_simulation(case, self.device, self.precision)
         n0 = sim.particles.n
         hist = dambreak_history(sim, a, T_end, check=lambda st: check_stability(sim, st))
         if sim.particles.n != n0 or sim.last.lost_particles:
@@ -131,7 +132,8 @@ class Suite:
 
         s = self.settings["hydrostatic"]
         case = self.case(f"hydrostatic_{dim}d", spacing=s[f"spacing_{dim}d"])
-        r = hydrostatic_run(case, s["t_end"], s["t_avg"], check=check_stability)
+        r = hydrostatic_run(case, s["t_end"], s["t_avg"], check=check_stability, device=self.device,
+                            precision=self.precision)
         l0 = case.l0
         plt = _plt()
         fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
@@ -244,7 +246,7 @@ class Suite:
         c0 = math.sqrt(g * h0)
         lo, hi = case.tank["inner_min"][0], case.tank["inner_max"][0]
         L = -lo
-        sim = make_simulation(case)
+        sim = make_simulation(case, self.device, self.precision)
         probes = Probes(case, sim.params.consts.n0)
         xs = np.arange(lo + 0.5 * l0, hi, 0.5 * l0)
         rows, profiles = [], []
@@ -324,7 +326,10 @@ class Suite:
                           "which tends to 2 c0 t as l0 → 0.")}
 
     def convergence(self) -> dict:
+        from matplotlib.ticker import NullFormatter, ScalarFormatter
+
         from .plot import _plt
+        from .run import Unstable
         from .validation import martin_moyce, rms_relative_error, self_convergence
 
         s = self.settings["convergence"]
@@ -332,10 +337,17 @@ class Suite:
         fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
         metrics, runs = [], {}
         mm = martin_moyce(3.0)
+        unstable = []
         for key, name, a, T_end, ax in (("2d", "dambreak_2d", 0.15, s["T_end_2d"], axs[0]),
                                         ("3d", "dambreak_3d", 0.45, s["T_end_3d"], axs[1])):
             divs = s[f"divisions_{key}"]
-            hist = [self.dambreak(name, a, n, T_end)[:2] for n in divs]
+            try:
+                hist = [self.dambreak(name, a, n, T_end)[:2] for n in divs]
+            except Unstable as e:  # this dimension fails; the other is still measured
+                unstable.append(f"{key.upper()}: {e}")
+                metrics.append(metric(f"{key.upper()} front: every spacing ran to the end", 0.0, "", 1.0, ">="))
+                ax.set_title(f"{key.upper()} {name}: a run went unstable (see the notes)", fontsize=8)
+                continue
             ratio = divs[1] / divs[0]
             Tg = np.linspace(0.2, T_end, 60)
             sc = self_convergence(Tg, hist, ratio)
@@ -358,16 +370,16 @@ class Suite:
                                   f"RMS |Z(a/{divs[0]:g}) − Z(a/{divs[1]:g})| (error falls: < 1)",
                                   d[1] / d[0] if d[0] > 0 else float("nan"), "", 1.0, reference="self-convergence"))
             metrics.append(metric(f"{key.upper()} front: observed order of convergence", sc["observed_order"], ""))
-        from matplotlib.ticker import NullFormatter, ScalarFormatter
-
         for key, (divs, a, sc) in runs.items():
             axs[2].loglog(divs[1:], sc["differences"], "o-", label=f"{key.upper()} front, order {sc['observed_order']:.2f}")
-        axs[2].set_xticks(sorted({n for divs, _, _ in runs.values() for n in divs[1:]}))
-        axs[2].xaxis.set_major_formatter(ScalarFormatter())
-        axs[2].xaxis.set_minor_formatter(NullFormatter())
+        if runs:
+            axs[2].set_xticks(sorted({n for divs, _, _ in runs.values() for n in divs[1:]}))
+            axs[2].xaxis.set_major_formatter(ScalarFormatter())
+            axs[2].xaxis.set_minor_formatter(NullFormatter())
         axs[2].set_xlabel("a / l0 of the finer spacing of each pair")
         axs[2].set_ylabel("RMS ΔZ between successive spacings")
-        axs[2].legend(fontsize=7)
+        if runs:
+            axs[2].legend(fontsize=7)
         fig.suptitle("convergence with l0: the dam-break front at three spacings, 2D and 3D", fontsize=9)
         fig.tight_layout()
         return {"title": "Convergence with the particle spacing (2D and 3D dam-break fronts)",
@@ -378,7 +390,8 @@ class Suite:
                          "measured against the next finer one (RMS over 0.2 ≤ T ≤ T_end); the observed order is "
                          "log(d_coarse / d_fine) / log(ratio of spacings). 3D: cases/dambreak_3d.toml (a 0.45 m "
                          "cube of water across the full tank width, height = width). The error against the "
-                         "experiment is listed per spacing for the 2D front."}
+                         "experiment is listed per spacing for the 2D front."
+                         + "".join(f" UNSTABLE — {u}" for u in unstable)}
 
     def bend(self) -> dict:
         from .plot import _read_csv, plot_maxima_comparison, plot_run, probe_maxima
@@ -392,7 +405,8 @@ class Suite:
                              overrides=[f"bend.profile_times={list(map(float, s['profile_times']))!r}",
                                         "time.output_interval=0.5"])
             out = self.out / "runs" / f"bend_{tag}"
-            summary = run_case(case, out, end_time=s["end_time"], progress=False, overwrite=True, log=lambda *a: None)
+            summary = run_case(case, out, end_time=s["end_time"], device=self.device, precision=self.precision,
+                               progress=False, overwrite=True, log=lambda *a: None)
             dirs.append(out)
             made = plot_run(out, self.figdir / f"bend_{tag}")
             figs += [f"figures/bend_{tag}/{p.name}" for p in made if p.suffix == ".png"]
@@ -471,12 +485,28 @@ class Suite:
         return rec
 
 
+def _git_commit() -> str | None:
+    """The checkout's commit (with ``+`` when it has changes), or None outside a git checkout."""
+    import subprocess
+
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                               text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if head.returncode != 0:
+        return None
+    return head.stdout.strip() + ("+" if dirty.stdout.strip() else "")
+
+
 def report_dict(suite: Suite, started: str, wall: float, complete: bool, threads: int) -> dict:
     from .run import machine_info
 
     recs = suite.records
-    return {"mpsflow": __version__, "mode": suite.mode, "started": started, "wall_time_s": wall,
-            "complete": complete, "threads": threads, "machine": machine_info(), "settings": suite.settings,
+    return {"mpsflow": __version__, "commit": _git_commit(), "mode": suite.mode, "started": started, "wall_time_s": wall,
+            "complete": complete, "threads": threads, "device": suite.device, "precision": suite.precision,
+            "machine": machine_info(), "settings": suite.settings,
             "passed": sum(r["passed"] is True for r in recs), "failed": sum(r["passed"] is False for r in recs),
             "checks": recs}
 
@@ -504,16 +534,19 @@ def report_html(rep: dict) -> str:
         "p.note{font-size:13px;color:#444}code{background:#f4f4f4}",
         "</style></head><body>",
         f"<h1>mpsflow validation report ({e(rep['mode'])})</h1>",
-        f"<p>mpsflow {e(rep['mpsflow'])}, started {e(rep['started'])}, {rep['wall_time_s']:.0f} s wall time"
-        f"{'' if rep['complete'] else ' — <b>incomplete</b>'}; {rep['threads']} threads on {e(str(m['cpu']))} "
+        f"<p>mpsflow {e(rep['mpsflow'])} (commit {e(str(rep.get('commit')))}), started {e(rep['started'])}, {rep['wall_time_s']:.0f} s wall time"
+        f"{'' if rep['complete'] else ' — <b>incomplete</b>'}; device {e(str(rep.get('device')))} "
+        f"({e(str(rep.get('precision')))}), {rep['threads']} threads on {e(str(m['cpu']))} "
         f"({m['cpus']} CPUs), Python {e(m['python'])}, NumPy {e(m['numpy'])}, Numba {e(m['numba'])}, {e(m['platform'])}.</p>",
         f"<p>{rep['passed']} checks passed, {rep['failed']} failed. Every number below comes from the runs of this "
         "report; tolerances are fixed in <code>mpsflow/validate.py</code>.</p>",
-        "<table><tr><th>check</th><th>verdict</th><th>run time [s]</th></tr>",
+        "<table><tr><th>check</th><th>verdict</th><th>run time [s]</th><th>what failed</th></tr>",
     ]
     for r in rep["checks"]:
+        failed = "; ".join(f"{mt['name']} = {_fmt(mt['value'])} {mt['unit']} (tolerance {mt['compare']} "
+                           f"{_fmt(mt['tolerance'])})" for mt in r["metrics"] if mt["passed"] is False)
         out.append(f"<tr><td><a href='#{e(r['name'])}'>{e(r['title'])}</a></td><td>{verdict[r['passed']]}</td>"
-                   f"<td>{r['runtime_s']:.1f}</td></tr>")
+                   f"<td>{r['runtime_s']:.1f}</td><td>{e(failed)}</td></tr>")
     out.append("</table>")
     for r in rep["checks"]:
         out.append(f"<h2 id='{e(r['name'])}'>{e(r['title'])} — {verdict[r['passed']]}</h2>")
@@ -545,7 +578,7 @@ def report_markdown(rep: dict) -> str:
     v = {True: "pass", False: "**FAIL**", None: "reported"}
     m = rep["machine"]
     lines = [f"# mpsflow validation report ({rep['mode']})", "",
-             f"mpsflow {rep['mpsflow']}, {rep['started']}, {rep['wall_time_s']:.0f} s on {rep['threads']} threads "
+             f"mpsflow {rep['mpsflow']} (commit {rep.get('commit')}), {rep['started']}, {rep['wall_time_s']:.0f} s on {rep['threads']} threads "
              f"({m['cpu']}); {rep['passed']} checks passed, {rep['failed']} failed. Generated by "
              f"`mpsflow validate --{rep['mode']}`; figures and the full page: `report.html`.", ""]
     for r in rep["checks"]:
@@ -575,6 +608,13 @@ def run_validate(args) -> int:
             print(f"error: --only: unknown check(s) {', '.join(bad)}; the checks are {', '.join(Suite.CHECKS)}",
                   file=sys.stderr)
             return 2
+    from .backends import make_backend
+
+    try:
+        device = make_backend(args.device, args.precision).name  # fails here, before anything is written
+    except (RuntimeError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     try:
         prepare_out_dir(out, args.overwrite)
@@ -582,13 +622,14 @@ def run_validate(args) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 3
     try:
-        suite = Suite(out, mode, log=lambda msg: print(msg, file=sys.stderr))
+        suite = Suite(out, mode, log=lambda msg: print(msg, file=sys.stderr), device=device, precision=args.precision)
     except FileNotFoundError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     t0 = time.perf_counter()
-    print(f"mpsflow validate --{mode} ({MODE_TIME[mode]} on 2 cores): {', '.join(names)} -> {out}", file=sys.stderr)
+    print(f"mpsflow validate --{mode} ({MODE_TIME[mode]} on 2 cores) on {device} ({args.precision}): "
+          f"{', '.join(names)} -> {out}", file=sys.stderr)
 
     def write(complete):
         rep = report_dict(suite, started, time.perf_counter() - t0, complete, numba.get_num_threads())
@@ -621,4 +662,7 @@ def add_arguments(ap) -> None:
     ap.add_argument("--out", required=True, help="report folder (new or empty unless --overwrite)")
     ap.add_argument("--only", metavar="NAMES", help="comma-separated subset of: " + ", ".join(Suite.CHECKS))
     ap.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    ap.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"), help="where to compute (default cpu)")
+    ap.add_argument("--precision", default="float64", choices=("float64", "float32"),
+                    help="floating point precision (float32: CUDA only)")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing report folder")

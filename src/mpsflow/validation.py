@@ -113,7 +113,8 @@ def self_convergence(T_grid, histories, ratio: float) -> dict:
     return {"differences": diffs, "observed_order": order}
 
 
-def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None) -> dict:
+def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, device: str = "cpu",
+                    precision: str = "float64") -> dict:
     """Run a still tank to ``t_end``; each particle's pressure averaged over the last ``t_avg`` s.
 
     Returns the fluid particles deeper than 3 l0 (``depth``, ``pressure``, ``reference`` =
@@ -121,8 +122,9 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None) ->
     displacement in l0 (``displacement``) and the particle counts before and after."""
     from .run import make_simulation
 
-    sim = make_simulation(case)
-    pos0 = sim.particles.pos.copy()
+    sim = make_simulation(case, device, precision)
+    p0 = sim.fetch()
+    pos0 = p0.pos[:, np.argsort(p0.id)].copy()  # in creation (id) order
     n_start = sim.particles.n
     acc, cnt = np.zeros(n_start), 0
     while sim.time < t_end - 1e-9:
