@@ -20,7 +20,7 @@ def tiny_case(dim: int):
         return validate({
             "case": {"dimension": 2, "spacing": 0.01, "name": "parity2d"},
             "time": {"dt": 0.0005, "end_time": 0.01},
-            "method": {"reorder_interval": 2, "pressure_gradient": "symmetric"},  # 3D: the default form
+            "method": {"reorder_interval": 2, "pressure_gradient": "minimum"},  # 3D: the default (symmetric)
             "tank": {"inner_min": [0.0, 0.0], "inner_max": [0.12, 0.12]},
             "fluid": [{"min": [0.0, 0.0], "max": [0.05, 0.08]}],
         })
