@@ -117,9 +117,8 @@ class Suite:
             return T[m], Z[m], H[m]
         case = self.case(name, spacing=a / divisions)
         sim = make_simulation(case, self.device, self.precision)
-        n0 = sim.particles.n
         hist = dambreak_history(sim, a, T_end, check=lambda st: check_stability(sim, st))
-        if sim.particles.n != n0 or sim.last.lost_particles:
+        if sim.last.lost_particles:  # the particle count never changes; lost ones are only counted
             self.log(f"  {name} a/{divisions}: {sim.last.lost_particles} particles lost")
         self.cache[key] = hist
         return hist
