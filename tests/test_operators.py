@@ -190,3 +190,42 @@ def test_ppe_matrix_symmetric_and_solution_matches_direct_solve():
     it, res = solve_pcg(k.PcgKernels, matrix, s.b, x, 1e-10, 10_000, True, work)
     assert res <= 1e-10
     np.testing.assert_allclose(x, x_direct, rtol=0, atol=1e-7 * np.abs(x_direct).max())
+
+
+def test_float32_matrix_storage_changes_the_pressure_by_rounding_only():
+    """method.matrix_precision = float32 (the default) stores the PPE off-diagonals in float32.
+    On one disordered state: the entries within float32 rounding (6e-8 relative) of the float64
+    ones, the matrix still exactly symmetric, and the pressure within 1e-5 of the float64 matrix's
+    (measured 2e-6 in the 3D dam break, docs/performance.md)."""
+    raw = {
+        "case": {"dimension": 2, "spacing": 0.01},
+        "time": {"dt": 0.0005, "end_time": 0.05},
+        "tank": {"inner_min": [0.0, 0.0], "inner_max": [0.2, 0.2]},
+        "fluid": [{"min": [0.0, 0.0], "max": [0.08, 0.12]}],
+    }
+    assert make_simulation(validate(raw)).params.matrix_dtype == "float32"
+    sim = make_simulation(validate(dict(raw, method={"matrix_precision": "float64"})))
+    for _ in range(20):
+        sim.step()
+    sim.build_neighbours()
+    sim.viscosity_and_gravity()
+    sim.backend.predict_positions(sim.state)
+    sim.number_density_and_free_surface()
+    sim.assemble_pressure_equation()
+    s = sim.state
+    assert s.val.dtype == np.float64
+    A64 = _matrix(sim)
+    val64 = s.val.copy()
+    s.val = val64.astype(np.float32)
+    A32 = _matrix(sim)
+    assert abs(A32 - A32.T).max() == 0.0
+    assert abs(A32 - A64).max() <= 6e-8 * abs(A64).max()
+    xs = []
+    for val in (val64, s.val):
+        x = np.zeros(sim.particles.n)
+        work = tuple(np.empty(sim.particles.n) for _ in range(3))
+        _, res = solve_pcg(k.PcgKernels, (s.nbr_base, s.row_len, 1, s.col, val, s.diag), s.b, x, 1e-10, 10_000,
+                           True, work)
+        assert res <= 1e-10
+        xs.append(x)
+    assert np.abs(xs[1] - xs[0]).max() <= 1e-5 * np.abs(xs[0]).max()

@@ -439,7 +439,8 @@ class CudaBackend:
         m = s.capacity * s.n
         s.nbr = cuda.device_array(m, dtype=np.uint32)
         s.col = cuda.device_array(m, dtype=np.uint32)
-        s.val = cuda.device_array(m, dtype=self.dtype)
+        # PPE off-diagonals (method.matrix_precision); float32 runs store everything in float32
+        s.val = cuda.device_array(m, dtype=np.float32 if self.dtype == np.float32 else np.dtype(s.params.matrix_dtype))
 
     def download(self, s) -> ParticleSet:
         p = ParticleSet(pos=s.pos.copy_to_host().astype(np.float64), vel=s.vel.copy_to_host().astype(np.float64),

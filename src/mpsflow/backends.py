@@ -98,7 +98,7 @@ class CpuBackend:
         if s.col is None or s.col.shape[0] < s.nbr.shape[0]:
             size = int(s.nbr.shape[0] * 1.2) + 16
             s.col = np.zeros(size, dtype=np.uint32)
-            s.val = np.zeros(size)
+            s.val = np.zeros(size, dtype=np.dtype(pm.matrix_dtype))  # PPE off-diagonals (method.matrix_precision)
 
     def _reorder(self, s: CpuState, order):
         s.p.permute(order)
