@@ -55,10 +55,12 @@ def _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, 
                            nbr, np.int64(nbr_base[i]), 1, nbr_count[i])
 
 
-def neighbour_list(pos, ptype, grid, radius):
+def neighbour_list(pos, ptype, grid, radius, buffer=None):
     """Cell list + neighbour list within ``radius`` in compressed rows (stride 1).
 
-    Returns (nbr, nbr_base, nbr_count, sorted_idx)."""
+    ``buffer``: the previous step's ``nbr`` array, reused when it is large enough (a fresh array
+    of ~20 M entries costs a quarter of the search in page faults). Returns (nbr, nbr_base,
+    nbr_count, sorted_idx); ``nbr`` may be longer than the list."""
     ox, oy, oz = grid.origin
     nx, ny, nz = grid.shape
     inv_w = 1.0 / grid.width
@@ -72,7 +74,10 @@ def neighbour_list(pos, ptype, grid, radius):
     if total >= 2**32:
         raise MemoryError("neighbour list exceeds 2^32 entries")
     nbr_base = (ends - nbr_count).astype(np.uint32)
-    nbr = np.empty(max(total, 1), dtype=np.uint32)
+    if buffer is not None and buffer.shape[0] >= max(total, 1):
+        nbr = buffer
+    else:
+        nbr = np.empty(max(int(total * 1.2), 1), dtype=np.uint32)  # headroom for the next steps
     _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_base, nbr_count, nbr)
     return nbr, nbr_base, nbr_count, sorted_idx
 

@@ -94,7 +94,7 @@ class CpuBackend:
         if reorder and s.sorted_idx is not None:
             self._reorder(s, s.sorted_idx)
         pos = s.pos_star if at_star else s.p.pos
-        s.nbr, s.nbr_base, s.nbr_count, s.sorted_idx = k.neighbour_list(pos, s.p.ptype, s.grid, pm.search_radius)
+        s.nbr, s.nbr_base, s.nbr_count, s.sorted_idx = k.neighbour_list(pos, s.p.ptype, s.grid, pm.search_radius, s.nbr)
         if s.col is None or s.col.shape[0] < s.nbr.shape[0]:
             size = int(s.nbr.shape[0] * 1.2) + 16
             s.col = np.zeros(size, dtype=np.uint32)

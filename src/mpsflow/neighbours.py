@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from numba.extending import register_jitable
 
-from .particles import FLUID, GHOST
+from .particles import DUMMY, FLUID, GHOST
 
 
 @dataclass(frozen=True)
@@ -68,10 +68,12 @@ def scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx
     ``out[out_base + k * stride]`` (nothing is written when out_base < 0).
 
     Neighbours are the particles j != i within sqrt(r2max), visited cell by cell in a fixed
-    order. Returns the full count (which may exceed capacity: the caller checks).
+    order. Returns the full count (which may exceed capacity: the caller checks). Dummy and lost
+    particles get no list: no stage sums over a dummy's neighbours (dummies only complete the
+    sums of others, SPEC §5), which saves a quarter of the search in a typical tank.
     """
     count = 0
-    if ptype[i] == GHOST:
+    if ptype[i] == GHOST or ptype[i] == DUMMY:
         return 0
     xi = pos[0, i]
     yi = pos[1, i]
