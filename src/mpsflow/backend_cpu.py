@@ -60,11 +60,12 @@ def neighbour_list(pos, ptype, grid, radius, buffer=None):
 
     ``buffer``: the previous step's ``nbr`` array, reused when it is large enough (a fresh array
     of ~20 M entries costs a quarter of the search in page faults). Returns (nbr, nbr_base,
-    nbr_count, sorted_idx); ``nbr`` may be longer than the list."""
+    nbr_count, sorted_idx, cell_start, cell); ``nbr`` may be longer than the list; the cell list
+    (``cell_start``, ``sorted_idx``, ``cell``) also gives the multigrid its aggregates."""
     ox, oy, oz = grid.origin
     nx, ny, nz = grid.shape
     inv_w = 1.0 / grid.width
-    cell_start, sorted_idx, _ = cell_sort(pos, ptype, ox, oy, oz, inv_w, nx, ny, nz)
+    cell_start, sorted_idx, cell = cell_sort(pos, ptype, ox, oy, oz, inv_w, nx, ny, nz)
     n = ptype.shape[0]
     nbr_count = np.zeros(n, dtype=np.uint32)
     r2 = radius * radius
@@ -79,7 +80,7 @@ def neighbour_list(pos, ptype, grid, radius, buffer=None):
     else:
         nbr = np.empty(max(int(total * 1.2), 1), dtype=np.uint32)  # headroom for the next steps
     _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_base, nbr_count, nbr)
-    return nbr, nbr_base, nbr_count, sorted_idx
+    return nbr, nbr_base, nbr_count, sorted_idx, cell_start, cell
 
 
 # ---------------------------------------------------------------- explicit stages
@@ -245,6 +246,25 @@ def _residual(row_base, row_len, stride, col, val, diag, x, b, r, p, preconditio
     return bb.sum(), rr.sum(), rz.sum()
 
 
+@njit(parallel=True, cache=True)
+def _dot(a, b):
+    n = a.shape[0]
+    part = np.zeros(NBLOCKS)
+    size = (n + NBLOCKS - 1) // NBLOCKS
+    for blk in prange(NBLOCKS):
+        s = 0.0
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            s += a[i] * b[i]
+        part[blk] = s
+    return part.sum()
+
+
+@njit(parallel=True, cache=True)
+def _direction_z(p, z, beta):
+    for i in prange(p.shape[0]):
+        p[i] = z[i] + beta * p[i]
+
+
 class PcgKernels:
     """The four fused loops of PCG on the CPU (see :func:`mpsflow.pressure.solve_pcg`)."""
 
@@ -252,6 +272,8 @@ class PcgKernels:
     matvec_dot = staticmethod(_matvec_dot)
     update = staticmethod(_update)
     direction = staticmethod(_direction)
+    dot = staticmethod(_dot)
+    direction_z = staticmethod(_direction_z)
 
     @staticmethod
     def zero(x):

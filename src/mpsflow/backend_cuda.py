@@ -398,6 +398,9 @@ class CudaBackend:
 
     # -------------------------------------------------------------- memory
     def upload(self, particles: ParticleSet, params, grid, domain) -> CudaState:
+        if params.solver == "mg_cg":
+            raise ValueError("method.solver = 'mg_cg' runs on the CPU only for now; on CUDA use 'jacobi_cg' "
+                             "(--set method.solver=jacobi_cg)")
         s = CudaState()
         n = particles.n
         f = self.dtype

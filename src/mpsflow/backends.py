@@ -13,7 +13,8 @@ import numpy as np
 
 from . import backend_cpu as k
 from .particles import ParticleSet
-from .pressure import solve_pcg
+from .multigrid import CellMultigrid
+from .pressure import solve_pcg, solve_pcg_preconditioned
 
 
 def cuda_available() -> bool:
@@ -62,6 +63,9 @@ class CpuState:
     col: np.ndarray = None
     val: np.ndarray = None
     work: tuple = None
+    cell_start: np.ndarray = None
+    cell: np.ndarray = None
+    multigrid: object = None
 
 
 class CpuBackend:
@@ -94,7 +98,8 @@ class CpuBackend:
         if reorder and s.sorted_idx is not None:
             self._reorder(s, s.sorted_idx)
         pos = s.pos_star if at_star else s.p.pos
-        s.nbr, s.nbr_base, s.nbr_count, s.sorted_idx = k.neighbour_list(pos, s.p.ptype, s.grid, pm.search_radius, s.nbr)
+        (s.nbr, s.nbr_base, s.nbr_count, s.sorted_idx, s.cell_start,
+         s.cell) = k.neighbour_list(pos, s.p.ptype, s.grid, pm.search_radius, s.nbr)
         if s.col is None or s.col.shape[0] < s.nbr.shape[0]:
             size = int(s.nbr.shape[0] * 1.2) + 16
             s.col = np.zeros(size, dtype=np.uint32)
@@ -140,9 +145,17 @@ class CpuBackend:
         pm = s.params
         k.clip_and_zero(s.p.pressure, s.bc, False)  # warm start: last pressure on the unknowns
         if s.work is None or s.work[0].shape[0] != s.p.n:
-            s.work = tuple(np.empty(s.p.n) for _ in range(3))
+            s.work = tuple(np.empty(s.p.n) for _ in range(4))
         matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
-        it, res = solve_pcg(k.PcgKernels, matrix, s.b, s.p.pressure, pm.tol, pm.max_iter, pm.precondition, s.work)
+        if pm.solver == "mg_cg":
+            if s.multigrid is None:
+                s.multigrid = CellMultigrid(s.grid.shape)
+            s.multigrid.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)
+            it, res = solve_pcg_preconditioned(k.PcgKernels, matrix, s.b, s.p.pressure, pm.tol, pm.max_iter,
+                                               s.multigrid.apply, s.work)
+        else:
+            it, res = solve_pcg(k.PcgKernels, matrix, s.b, s.p.pressure, pm.tol, pm.max_iter, pm.precondition,
+                                s.work[:3])
         k.clip_and_zero(s.p.pressure, s.bc, pm.clip)
         return it, res
 

@@ -42,3 +42,32 @@ def solve_pcg(kernels, matrix, b, x, tol, max_iter, precondition, work):
         rz = rz_new
         it += 1
     return it, math.sqrt(rr / bb)
+
+
+def solve_pcg_preconditioned(kernels, matrix, b, x, tol, max_iter, apply_m, work):
+    """PCG with a general symmetric positive preconditioner ``apply_m(r, z)`` (z = M r), e.g. the
+    cell multigrid V-cycle of :mod:`mpsflow.multigrid`; ``work`` = four vectors r, p, q, z.
+    Same stopping rule as :func:`solve_pcg`. Returns (iterations, relative residual)."""
+    row_base, row_len, stride, col, val, diag = matrix
+    r, p, q, z = work
+    bb, rr, _ = kernels.residual(row_base, row_len, stride, col, val, diag, x, b, r, p, False)
+    if bb == 0.0:
+        kernels.zero(x)
+        return 0, 0.0
+    stop = tol * tol * bb
+    apply_m(r, z)
+    rz = kernels.dot(r, z)
+    kernels.direction_z(p, z, 0.0)
+    it = 0
+    while rr > stop and it < max_iter:
+        pq = kernels.matvec_dot(row_base, row_len, stride, col, val, diag, p, q)
+        if not pq > 0.0 or not rz > 0.0:  # breakdown (singular cluster) or NaN
+            break
+        alpha = rz / pq
+        rr, _ = kernels.update(x, r, p, q, diag, alpha, False)
+        apply_m(r, z)
+        rz_new = kernels.dot(r, z)
+        kernels.direction_z(p, z, rz_new / rz)
+        rz = rz_new
+        it += 1
+    return it, math.sqrt(rr / bb)

@@ -68,6 +68,7 @@ class Parameters:
     reorder_interval: int
     gradient_form: int  # 0: (P_j + P_i) SPEC eq. 5; 1: (P_j - P_min)
     matrix_dtype: str = "float32"  # storage of the PPE off-diagonal entries
+    solver: str = "jacobi_cg"  # jacobi_cg, cg or mg_cg
 
     @property
     def d_over_n0(self) -> float:
@@ -101,7 +102,7 @@ class Parameters:
             restitution=m["restitution"], courant_max=m["courant_max"],
             reorder_interval=m["reorder_interval"],
             gradient_form=0 if m["pressure_gradient"] == "symmetric" else 1,
-            matrix_dtype=m["matrix_precision"],
+            matrix_dtype=m["matrix_precision"], solver=m["solver"],
         )
 
 

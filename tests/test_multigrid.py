@@ -1,0 +1,144 @@
+"""The cell-aggregation multigrid preconditioner of the PPE (src/mpsflow/multigrid.py)."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from mpsflow import backend_cpu as k
+from mpsflow.config import load_case, validate
+from mpsflow.multigrid import CellMultigrid
+from mpsflow.operators import INNER
+from mpsflow.particles import FLUID
+from mpsflow.pressure import solve_pcg, solve_pcg_preconditioned
+from mpsflow.run import make_simulation
+
+from test_operators import _matrix
+
+
+def _ppe_state(case, steps):
+    """A simulation stopped just after assembling the PPE of step ``steps + 1``."""
+    sim = make_simulation(case)
+    for _ in range(steps):
+        sim.step()
+    sim.build_neighbours()
+    sim.viscosity_and_gravity()
+    sim.backend.predict_positions(sim.state)
+    sim.number_density_and_free_surface()
+    sim.assemble_pressure_equation()
+    return sim
+
+
+@pytest.fixture(scope="module")
+def state_2d():
+    return _ppe_state(validate({
+        "case": {"dimension": 2, "spacing": 0.01},
+        "time": {"dt": 0.0005, "end_time": 0.05},
+        "tank": {"inner_min": [0.0, 0.0], "inner_max": [0.4, 0.3]},
+        "fluid": [{"min": [0.0, 0.0], "max": [0.15, 0.24]}],
+    }), 20)
+
+
+@pytest.fixture(scope="module")
+def state_3d():
+    return _ppe_state(load_case("cases/dambreak_3d.toml", spacing=0.02), 10)
+
+
+def _hierarchy(sim):
+    s = sim.state
+    mg = CellMultigrid(s.grid.shape)
+    mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag))
+    return mg
+
+
+@pytest.mark.parametrize("which", ["state_2d", "state_3d"])
+def test_coarse_matrix_is_the_galerkin_product(which, request):
+    """Level 1 = P^T A P with P the piecewise-constant prolongation onto the neighbour cells."""
+    sim = request.getfixturevalue(which)
+    s = sim.state
+    mg = _hierarchy(sim)
+    inner = np.flatnonzero(s.bc == INNER)
+    A = _matrix(sim)[inner][:, inner]
+    L = mg.levels[0]
+    ncell = L.A.shape[0]
+    P = sp.csr_matrix((np.ones(inner.size), (np.arange(inner.size), s.cell[inner].astype(np.int64))),
+                      shape=(inner.size, ncell))
+    Ac = (P.T @ A @ P).toarray()
+    act = np.flatnonzero(L.active)
+    assert set(act) == set(np.unique(s.cell[inner]))
+    nx, ny, nz = L.shape
+    dense = np.zeros((ncell, ncell))
+    for c in act:
+        cx, cy, cz = c % nx, (c // nx) % ny, c // (nx * ny)
+        for slot in range(27):
+            if L.A[c, slot] != 0.0:
+                j = ((cz + slot // 9 - 1) * ny + cy + (slot // 3) % 3 - 1) * nx + cx + slot % 3 - 1
+                dense[c, j] += L.A[c, slot]
+    np.testing.assert_allclose(dense[np.ix_(act, act)], Ac[np.ix_(act, act)], rtol=0,
+                               atol=1e-9 * np.abs(Ac).max())
+    assert mg.depth >= 2 if which == "state_3d" else mg.depth >= 1
+
+
+@pytest.mark.parametrize("which", ["state_2d", "state_3d"])
+def test_v_cycle_is_symmetric_and_positive(which, request):
+    """CG needs M symmetric positive definite: <v, M u> = <u, M v>, <u, M u> > 0."""
+    sim = request.getfixturevalue(which)
+    s = sim.state
+    mg = _hierarchy(sim)
+    inner = s.bc == INNER
+    rng = np.random.default_rng(1)
+    n = sim.particles.n
+    for _ in range(3):
+        u, v = rng.standard_normal(n) * inner, rng.standard_normal(n) * inner
+        mu, mv = np.zeros(n), np.zeros(n)
+        mg.apply(u, mu)
+        mg.apply(v, mv)
+        assert abs(v @ mu - u @ mv) <= 1e-11 * abs(v @ mu)
+        assert u @ mu > 0 and v @ mv > 0
+        assert np.all(mu[~inner] == 0.0)
+
+
+def test_mg_pcg_matches_direct_solve(state_2d):
+    sim = state_2d
+    s = sim.state
+    A = _matrix(sim)
+    x_direct = spla.spsolve(A.tocsc(), s.b)
+    mg = _hierarchy(sim)
+    x = np.zeros(sim.particles.n)
+    work = tuple(np.empty(sim.particles.n) for _ in range(4))
+    matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
+    it, res = solve_pcg_preconditioned(k.PcgKernels, matrix, s.b, x, 1e-10, 1000, mg.apply, work)
+    assert res <= 1e-10
+    np.testing.assert_allclose(x, x_direct, rtol=0, atol=1e-7 * np.abs(x_direct).max())
+
+
+def test_mg_pcg_needs_far_fewer_iterations_than_jacobi(state_3d):
+    """The reason for the multigrid: at l0 = 2 cm in the 3D dam break Jacobi-PCG needs ~55
+    iterations, the multigrid about 15 (measured; 121 against 23 at 1 cm)."""
+    sim = state_3d
+    s = sim.state
+    matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
+    n = sim.particles.n
+    work = tuple(np.empty(n) for _ in range(4))
+    x_j = np.zeros(n)
+    it_j, res_j = solve_pcg(k.PcgKernels, matrix, s.b, x_j, 1e-7, 5000, True, work[:3])
+    mg = _hierarchy(sim)
+    x_m = np.zeros(n)
+    it_m, res_m = solve_pcg_preconditioned(k.PcgKernels, matrix, s.b, x_m, 1e-7, 5000, mg.apply, work)
+    assert res_j <= 1e-7 and res_m <= 1e-7
+    assert it_m * 2.5 <= it_j, (it_m, it_j)
+    np.testing.assert_allclose(x_m, x_j, rtol=0, atol=1e-5 * np.abs(x_j).max())
+
+
+def test_mg_run_follows_the_jacobi_run():
+    """A whole run with method.solver = 'mg_cg' matches the default solver's to the solvers'
+    tolerance (the 2D dam break, 100 steps)."""
+    sims = [make_simulation(load_case("cases/dambreak_2d.toml", overrides=[f"method.solver={solver}"]))
+            for solver in ("jacobi_cg", "mg_cg")]
+    for _ in range(100):
+        stats = [sim.step() for sim in sims]
+    assert stats[1].ppe_iterations * 3 <= stats[0].ppe_iterations
+    a, b = (sim.fetch() for sim in sims)
+    fl = a.ptype == FLUID
+    assert np.abs(a.pos - b.pos).max() <= 1e-8
+    np.testing.assert_allclose(b.pressure[fl], a.pressure[fl], rtol=0, atol=1e-5 * a.pressure.max())
