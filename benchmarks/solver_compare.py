@@ -3,6 +3,7 @@
 Takes the PPE system of a running case (after ``--steps`` steps, so the particles are disordered
 and the warm start is the previous step's pressure), and solves it to the case's tolerance with:
 
+* ``mg_cg``       — mpsflow's default: CG with the cell-multigrid V-cycle (all cores; setup timed);
 * ``jacobi_cg``   — mpsflow's own Numba PCG (all cores), warm start;
 * ``cg``          — the same without preconditioner;
 * ``amg_cg``      — CG preconditioned by a smoothed-aggregation AMG V-cycle (pyamg; setup timed);
@@ -156,6 +157,19 @@ def main():
         t0 = time.perf_counter()
         it, _ = solve_pcg(k.PcgKernels, matrix, b, x, tol, 20000, pre, work)
         record(name, 0.0, time.perf_counter() - t0, it, x)
+    from mpsflow.multigrid import CellMultigrid
+    from mpsflow.pressure import solve_pcg_preconditioned
+
+    work4 = tuple(np.empty(n) for _ in range(4))
+    mg = CellMultigrid(s.grid.shape, k.MgKernels)
+    mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)  # compile
+    solve_pcg_preconditioned(k.PcgKernels, matrix, b, warm.copy(), tol, 2, mg.apply, work4)
+    x = warm.copy()
+    t0 = time.perf_counter()
+    mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)
+    t1 = time.perf_counter()
+    it, _ = solve_pcg_preconditioned(k.PcgKernels, matrix, b, x, tol, 20000, mg.apply, work4)
+    record("mg_cg", t1 - t0, time.perf_counter() - t1, it, x)
     try:
         import pyamg
 

@@ -46,7 +46,7 @@ def state_3d():
 
 def _hierarchy(sim):
     s = sim.state
-    mg = CellMultigrid(s.grid.shape)
+    mg = CellMultigrid(s.grid.shape, k.MgKernels)
     mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag))
     return mg
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from . import multigrid as mg
 from . import neighbours as nb
 from . import operators as op
 from .particles import FLUID
@@ -286,3 +287,159 @@ def clip_and_zero(pressure, bc, clip):
     for i in prange(pressure.shape[0]):
         if bc[i] != op.INNER or (clip and pressure[i] < 0.0):
             pressure[i] = 0.0
+
+
+# ---------------------------------------------------------------- multigrid preconditioner loops
+@njit(parallel=True, cache=True)
+def _mg_galerkin_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag, nx, ny, nz,
+                           A, active):
+    for c in prange(nx * ny * nz):
+        mg.galerkin_particle_cell(c, cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
+                                  nx, ny, nz, A, active)
+
+
+@njit(parallel=True, cache=True)
+def _mg_galerkin_coarsen(Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc):
+    for c in prange(Ac.shape[0]):
+        mg.galerkin_coarse_cell(c, Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc)
+
+
+@njit(parallel=True, cache=True)
+def _mg_restrict_particles(cell_start, sorted_idx, bc, r, rc, act):
+    for a in prange(act.shape[0]):
+        rc[act[a]] = mg.restrict_particle_cell(act[a], cell_start, sorted_idx, bc, r)
+
+
+@njit(parallel=True, cache=True)
+def _mg_prolong_particles(cell, bc, ec, x):
+    for i in prange(x.shape[0]):
+        if bc[i] == op.INNER:
+            x[i] += ec[cell[i]]
+
+
+@njit(parallel=True, cache=True)
+def _mg_restrict_coarsen(rf, activef, nxf, nyf, nzf, rc, act, nxc, nyc):
+    for a in prange(act.shape[0]):
+        rc[act[a]] = mg.restrict_coarse_cell(act[a], rf, activef, nxf, nyf, nzf, nxc, nyc)
+
+
+@njit(parallel=True, cache=True)
+def _mg_prolong_coarsen(ec, nxc, nyc, xf, act, nxf, nyf):
+    for a in prange(act.shape[0]):
+        f = act[a]
+        xf[f] += ec[mg.parent_cell(f, nxf, nyf, nxc, nyc)]
+
+
+@njit(parallel=True, cache=True)
+def _mg_stencil_smooth_first(A, b, x, act, omega):
+    for a in prange(act.shape[0]):
+        c = act[a]
+        x[c] = omega * b[c] / A[c, mg.SELF]
+
+
+@njit(parallel=True, cache=True)
+def _mg_stencil_residual(A, b, x, r, act, nx, ny):
+    for a in prange(act.shape[0]):
+        c = act[a]
+        r[c] = b[c] - mg.stencil_row(A, x, c, nx, ny)
+
+
+@njit(parallel=True, cache=True)
+def _mg_stencil_correct(A, r, x, act, omega):
+    for a in prange(act.shape[0]):
+        c = act[a]
+        x[c] += omega * r[c] / A[c, mg.SELF]
+
+
+@njit(parallel=True, cache=True)
+def _mg_particle_smooth_first(b, diag, bc, x, omega):
+    for i in prange(b.shape[0]):
+        x[i] = omega * b[i] / diag[i] if bc[i] == op.INNER else 0.0
+
+
+@njit(parallel=True, cache=True)
+def _mg_particle_residual(row_base, row_len, stride, col, val, diag, b, x, r):
+    for i in prange(b.shape[0]):
+        r[i] = b[i] - op.row_times(i, row_base, row_len, stride, col, val, diag, x)
+
+
+@njit(parallel=True, cache=True)
+def _mg_particle_correct(diag, bc, r, x, omega):
+    for i in prange(x.shape[0]):
+        if bc[i] == op.INNER:
+            x[i] += omega * r[i] / diag[i]
+
+
+class MgKernels:
+    """The loops of :class:`mpsflow.multigrid.CellMultigrid` on the CPU (Numba prange)."""
+
+    @staticmethod
+    def zeros(shape, dtype=np.float64):
+        return np.zeros(shape, dtype=dtype)
+
+    @staticmethod
+    def to_host(a):
+        return a
+
+    @staticmethod
+    def to_device(a):
+        return a
+
+    @staticmethod
+    def active_cells(active):
+        idx = np.flatnonzero(active)
+        return idx, int(idx.shape[0])
+
+    @staticmethod
+    def galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L):
+        row_base, row_len, stride, col, val, diag = matrix
+        _mg_galerkin_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
+                               *L.shape, L.A, L.active)
+
+    @staticmethod
+    def galerkin_coarsen(F, C):
+        _mg_galerkin_coarsen(F.A, F.active, *F.shape, C.A, C.active, C.shape[0], C.shape[1])
+
+    @staticmethod
+    def restrict_particles(cell_start, sorted_idx, bc, r, L):
+        _mg_restrict_particles(cell_start, sorted_idx, bc, r, L.b, L.act)
+
+    @staticmethod
+    def prolong_particles(cell, bc, L, x):
+        _mg_prolong_particles(cell, bc, L.x, x)
+
+    @staticmethod
+    def restrict_coarsen(F, C):
+        _mg_restrict_coarsen(F.r, F.active, *F.shape, C.b, C.act, C.shape[0], C.shape[1])
+
+    @staticmethod
+    def prolong_coarsen(C, F):
+        _mg_prolong_coarsen(C.x, C.shape[0], C.shape[1], F.x, F.act, F.shape[0], F.shape[1])
+
+    @staticmethod
+    def stencil_smooth_first(L, omega):
+        _mg_stencil_smooth_first(L.A, L.b, L.x, L.act, omega)
+
+    @staticmethod
+    def stencil_residual(L):
+        _mg_stencil_residual(L.A, L.b, L.x, L.r, L.act, L.shape[0], L.shape[1])
+
+    @staticmethod
+    def stencil_correct(L, omega):
+        _mg_stencil_correct(L.A, L.r, L.x, L.act, omega)
+
+    @staticmethod
+    def coarsest_solve(inv, idx, b, x):
+        mg.coarsest_solve(inv, idx, b, x)
+
+    @staticmethod
+    def particle_smooth_first(r, matrix, bc, z, omega):
+        _mg_particle_smooth_first(r, matrix[5], bc, z, omega)
+
+    @staticmethod
+    def particle_residual(matrix, b, x, r):
+        _mg_particle_residual(*matrix, b, x, r)
+
+    @staticmethod
+    def particle_correct(matrix, bc, r, x, omega):
+        _mg_particle_correct(matrix[5], bc, r, x, omega)

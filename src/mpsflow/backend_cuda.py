@@ -20,10 +20,12 @@ import os
 import numpy as np
 from numba import cuda, float64, int64
 
+from . import multigrid as mg
 from . import neighbours as nb
 from . import operators as op
 from .particles import FLUID, ParticleSet
-from .pressure import solve_pcg
+from .multigrid import CellMultigrid
+from .pressure import solve_pcg, solve_pcg_preconditioned
 
 SIM = os.environ.get("NUMBA_ENABLE_CUDASIM", "0") == "1"
 TPB = 32 if SIM else 256  # threads per block (the simulator runs each thread as a Python thread)
@@ -335,6 +337,22 @@ def k_direction(p, r, diag, beta, precondition):
 
 
 @cuda.jit
+def k_dot(a, b, sums):
+    i = cuda.grid(1)
+    s = 0.0
+    if i < a.shape[0]:
+        s = a[i] * b[i]
+    _block_sum(s, sums, 0)
+
+
+@cuda.jit
+def k_direction_z(p, z, beta):
+    i = cuda.grid(1)
+    if i < p.shape[0]:
+        p[i] = z[i] + beta * p[i]
+
+
+@cuda.jit
 def k_zero(x):
     i = cuda.grid(1)
     if i < x.shape[0]:
@@ -375,6 +393,202 @@ class CudaPcgKernels:
     def zero(self, x):
         k_zero[_blocks(x.shape[0]), TPB](x)
 
+    def dot(self, a, b):
+        self._clear()
+        k_dot[_blocks(a.shape[0]), TPB](a, b, self.sums)
+        return self._sums(1)[0]
+
+    def direction_z(self, p, z, beta):
+        k_direction_z[_blocks(p.shape[0]), TPB](p, z, beta)
+
+
+# ---------------------------------------------------------------- multigrid preconditioner loops
+@cuda.jit
+def k_mg_galerkin_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
+                            nx, ny, nz, A, active):
+    c = cuda.grid(1)
+    if c < nx * ny * nz:
+        mg.galerkin_particle_cell(c, cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
+                                  nx, ny, nz, A, active)
+
+
+@cuda.jit
+def k_mg_galerkin_coarsen(Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc):
+    c = cuda.grid(1)
+    if c < Ac.shape[0]:
+        mg.galerkin_coarse_cell(c, Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc)
+
+
+@cuda.jit
+def k_mg_restrict_particles(cell_start, sorted_idx, bc, r, rc, act):
+    a = cuda.grid(1)
+    if a < act.shape[0]:
+        rc[act[a]] = mg.restrict_particle_cell(act[a], cell_start, sorted_idx, bc, r)
+
+
+@cuda.jit
+def k_mg_prolong_particles(cell, bc, ec, x):
+    i = cuda.grid(1)
+    if i < x.shape[0] and bc[i] == op.INNER:
+        x[i] += ec[cell[i]]
+
+
+@cuda.jit
+def k_mg_restrict_coarsen(rf, activef, nxf, nyf, nzf, rc, act, nxc, nyc):
+    a = cuda.grid(1)
+    if a < act.shape[0]:
+        rc[act[a]] = mg.restrict_coarse_cell(act[a], rf, activef, nxf, nyf, nzf, nxc, nyc)
+
+
+@cuda.jit
+def k_mg_prolong_coarsen(ec, nxc, nyc, xf, act, nxf, nyf):
+    a = cuda.grid(1)
+    if a < act.shape[0]:
+        f = act[a]
+        xf[f] += ec[mg.parent_cell(f, nxf, nyf, nxc, nyc)]
+
+
+@cuda.jit
+def k_mg_stencil_smooth_first(A, b, x, act, omega):
+    a = cuda.grid(1)
+    if a < act.shape[0]:
+        c = act[a]
+        x[c] = omega * b[c] / A[c, mg.SELF]
+
+
+@cuda.jit
+def k_mg_stencil_residual(A, b, x, r, act, nx, ny):
+    a = cuda.grid(1)
+    if a < act.shape[0]:
+        c = act[a]
+        r[c] = b[c] - mg.stencil_row(A, x, c, nx, ny)
+
+
+@cuda.jit
+def k_mg_stencil_correct(A, r, x, act, omega):
+    a = cuda.grid(1)
+    if a < act.shape[0]:
+        c = act[a]
+        x[c] += omega * r[c] / A[c, mg.SELF]
+
+
+@cuda.jit
+def k_mg_coarsest(inv, idx, b, x):
+    a = cuda.grid(1)
+    if a < idx.shape[0]:
+        s = 0.0
+        for e in range(idx.shape[0]):
+            s += inv[a, e] * b[idx[e]]
+        x[idx[a]] = s
+
+
+@cuda.jit
+def k_mg_particle_smooth_first(b, diag, bc, x, omega):
+    i = cuda.grid(1)
+    if i < b.shape[0]:
+        x[i] = omega * b[i] / diag[i] if bc[i] == op.INNER else 0.0
+
+
+@cuda.jit
+def k_mg_particle_residual(row_base, row_len, stride, col, val, diag, b, x, r):
+    i = cuda.grid(1)
+    if i < b.shape[0]:
+        r[i] = b[i] - op.row_times(i, row_base, row_len, stride, col, val, diag, x)
+
+
+@cuda.jit
+def k_mg_particle_correct(diag, bc, r, x, omega):
+    i = cuda.grid(1)
+    if i < x.shape[0] and bc[i] == op.INNER:
+        x[i] += omega * r[i] / diag[i]
+
+
+class CudaMgKernels:
+    """The loops of :class:`mpsflow.multigrid.CellMultigrid` on the GPU (same per-cell functions
+    as the CPU's ``MgKernels``). Only the list of active cells and the smallest level's dense
+    inverse (at most ``multigrid.COARSEST`` cells) pass through the host, once per step."""
+
+    @staticmethod
+    def zeros(shape, dtype=np.float64):
+        return cuda.to_device(np.zeros(shape, dtype=dtype))
+
+    @staticmethod
+    def to_host(a):
+        return a.copy_to_host()
+
+    @staticmethod
+    def to_device(a):
+        return cuda.to_device(np.ascontiguousarray(a))
+
+    @staticmethod
+    def active_cells(active):
+        idx = np.flatnonzero(active.copy_to_host()).astype(np.int64)
+        return cuda.to_device(idx if idx.shape[0] else np.zeros(1, dtype=np.int64)[:0]), int(idx.shape[0])
+
+    @staticmethod
+    def galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L):
+        row_base, row_len, stride, col, val, diag = matrix
+        nx, ny, nz = L.shape
+        k_mg_galerkin_particles[_blocks(nx * ny * nz), TPB](cell_start, sorted_idx, cell, bc, row_base, row_len,
+                                                            stride, col, val, diag, nx, ny, nz, L.A, L.active)
+
+    @staticmethod
+    def galerkin_coarsen(F, C):
+        k_mg_galerkin_coarsen[_blocks(C.A.shape[0]), TPB](F.A, F.active, *F.shape, C.A, C.active, C.shape[0],
+                                                          C.shape[1])
+
+    @staticmethod
+    def restrict_particles(cell_start, sorted_idx, bc, r, L):
+        if L.n_act:
+            k_mg_restrict_particles[_blocks(L.n_act), TPB](cell_start, sorted_idx, bc, r, L.b, L.act)
+
+    @staticmethod
+    def prolong_particles(cell, bc, L, x):
+        k_mg_prolong_particles[_blocks(x.shape[0]), TPB](cell, bc, L.x, x)
+
+    @staticmethod
+    def restrict_coarsen(F, C):
+        if C.n_act:
+            k_mg_restrict_coarsen[_blocks(C.n_act), TPB](F.r, F.active, *F.shape, C.b, C.act, C.shape[0], C.shape[1])
+
+    @staticmethod
+    def prolong_coarsen(C, F):
+        if F.n_act:
+            k_mg_prolong_coarsen[_blocks(F.n_act), TPB](C.x, C.shape[0], C.shape[1], F.x, F.act, F.shape[0],
+                                                        F.shape[1])
+
+    @staticmethod
+    def stencil_smooth_first(L, omega):
+        if L.n_act:
+            k_mg_stencil_smooth_first[_blocks(L.n_act), TPB](L.A, L.b, L.x, L.act, omega)
+
+    @staticmethod
+    def stencil_residual(L):
+        if L.n_act:
+            k_mg_stencil_residual[_blocks(L.n_act), TPB](L.A, L.b, L.x, L.r, L.act, L.shape[0], L.shape[1])
+
+    @staticmethod
+    def stencil_correct(L, omega):
+        if L.n_act:
+            k_mg_stencil_correct[_blocks(L.n_act), TPB](L.A, L.r, L.x, L.act, omega)
+
+    @staticmethod
+    def coarsest_solve(inv, idx, b, x):
+        if idx.shape[0]:
+            k_mg_coarsest[_blocks(idx.shape[0]), TPB](inv, idx, b, x)
+
+    @staticmethod
+    def particle_smooth_first(r, matrix, bc, z, omega):
+        k_mg_particle_smooth_first[_blocks(r.shape[0]), TPB](r, matrix[5], bc, z, omega)
+
+    @staticmethod
+    def particle_residual(matrix, b, x, r):
+        k_mg_particle_residual[_blocks(b.shape[0]), TPB](*matrix, b, x, r)
+
+    @staticmethod
+    def particle_correct(matrix, bc, r, x, omega):
+        k_mg_particle_correct[_blocks(x.shape[0]), TPB](matrix[5], bc, r, x, omega)
+
 
 class CudaState:
     """Device arrays of a run (names as in the CPU state)."""
@@ -398,9 +612,6 @@ class CudaBackend:
 
     # -------------------------------------------------------------- memory
     def upload(self, particles: ParticleSet, params, grid, domain) -> CudaState:
-        if params.solver == "mg_cg":
-            raise ValueError("method.solver = 'mg_cg' runs on the CPU only for now; on CUDA use 'jacobi_cg' "
-                             "(--set method.solver=jacobi_cg)")
         s = CudaState()
         n = particles.n
         f = self.dtype
@@ -419,7 +630,8 @@ class CudaBackend:
         s.b = cuda.device_array(n, dtype=f)
         s.diag = cuda.to_device(np.ones(n, dtype=f))
         s.row_len = cuda.to_device(np.zeros(n, dtype=np.uint32))
-        s.work = tuple(cuda.device_array(n, dtype=f) for _ in range(3))
+        s.work = tuple(cuda.device_array(n, dtype=f) for _ in range(4))
+        s.multigrid = None
         s.nbr_base = cuda.to_device(np.arange(n, dtype=np.uint32))
         s.nbr_count = cuda.device_array(n, dtype=np.uint32)
         s.stride = n
@@ -538,7 +750,15 @@ class CudaBackend:
         nb_ = _blocks(s.n)
         k_clip_and_zero[nb_, TPB](s.pressure, s.bc, False)
         matrix = (s.nbr_base, s.row_len, s.stride, s.col, s.val, s.diag)
-        it, res = solve_pcg(self.pcg, matrix, s.b, s.pressure, pm.tol, pm.max_iter, pm.precondition, s.work)
+        if pm.solver == "mg_cg":
+            if s.multigrid is None:
+                s.multigrid = CellMultigrid(s.grid.shape, CudaMgKernels)
+            s.multigrid.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)
+            it, res = solve_pcg_preconditioned(self.pcg, matrix, s.b, s.pressure, pm.tol, pm.max_iter,
+                                               s.multigrid.apply, s.work)
+        else:
+            it, res = solve_pcg(self.pcg, matrix, s.b, s.pressure, pm.tol, pm.max_iter, pm.precondition,
+                                s.work[:3])
         k_clip_and_zero[nb_, TPB](s.pressure, s.bc, pm.clip)
         return it, res
 

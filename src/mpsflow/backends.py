@@ -149,7 +149,7 @@ class CpuBackend:
         matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
         if pm.solver == "mg_cg":
             if s.multigrid is None:
-                s.multigrid = CellMultigrid(s.grid.shape)
+                s.multigrid = CellMultigrid(s.grid.shape, k.MgKernels)
             s.multigrid.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)
             it, res = solve_pcg_preconditioned(k.PcgKernels, matrix, s.b, s.p.pressure, pm.tol, pm.max_iter,
                                                s.multigrid.apply, s.work)

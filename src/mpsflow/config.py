@@ -78,7 +78,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "surface_alpha": Key("float", 0.9, "alpha = surface_alpha * abs(F0) (SPEC eq. 10)", _positive),
         "pressure_gradient": Key("choice", "symmetric", "gradient model: 'symmetric' (P_j + P_i), SPEC eq. 5, the paper's (unstable in the 2D dam break at l0 = a/60, docs/method.md); 'minimum' (P_j - P_min), Koshizuka & Oka (stable there, but 7 % hydrostatic error in 2D)", choices=("symmetric", "minimum")),
         "gamma": Key("float", 0.01, "weight of the number-density part of the mixed PPE source (SPEC eq. 13)", _gamma),
-        "solver": Key("choice", "jacobi_cg", "linear solver of the PPE: 'jacobi_cg' (Jacobi-preconditioned CG), 'cg' (no preconditioner), 'mg_cg' (CG preconditioned by a cell-aggregation multigrid V-cycle, CPU only for now; docs/performance.md)", choices=("jacobi_cg", "cg", "mg_cg")),
+        "solver": Key("choice", "mg_cg", "linear solver of the PPE: 'mg_cg' (CG preconditioned by a cell-aggregation multigrid V-cycle: 6x fewer iterations, 1.4x faster steps in the 3D dam break, docs/performance.md), 'jacobi_cg' (Jacobi-preconditioned CG), 'cg' (no preconditioner)", choices=("mg_cg", "jacobi_cg", "cg")),
         "matrix_precision": Key("choice", "float32", "storage of the PPE matrix's off-diagonal entries: 'float32' halves the solver's matrix traffic (1.6x faster solve, pressure within 2e-6 of the float64 matrix's, docs/performance.md); vectors, diagonal and sums stay in the run's precision", choices=("float32", "float64")),
         "tolerance": Key("float", 1e-7, "relative residual tolerance of the PPE solve", _positive),
         "max_iterations": Key("int", 5000, "iteration cap of the PPE solve", _positive),

@@ -15,6 +15,11 @@ Measured on the 3D dam break: 21 instead of 121 iterations (l0 = 1 cm), docs/per
 
 Stencil slots: s = 9 (dz + 1) + 3 (dy + 1) + (dx + 1) for the neighbour cell at offset
 (dx, dy, dz); slot 13 is the cell itself. Inactive cells (no inner particle) are identity rows.
+
+Layout as in the rest of the solver: the per-cell and per-particle work is in the
+``register_jitable`` functions below (scalars and arrays only), the loops that run them are in
+the backends — ``backend_cpu.MgKernels`` (Numba prange) and ``backend_cuda.CudaMgKernels``
+(CUDA kernels) — and :class:`CellMultigrid` drives either through the same interface.
 """
 
 from __future__ import annotations
@@ -22,198 +27,140 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+from numba.extending import register_jitable
 
-from .operators import INNER, row_times
+from .operators import INNER
 
 SELF = 13
 OMEGA = 2.0 / 3.0  # damping of the Jacobi sweeps
 COARSEST = 100  # active cells at or below which a level is solved exactly (dense inverse)
 
 
-@njit(parallel=True, cache=True)
-def galerkin_from_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, col, val, diag, nx, ny, nz,
-                            A, active):
-    """A[I, s] = sum of the particle matrix entries a_ij with i in cell I, j in the cell at slot s."""
-    ncell = nx * ny * nz
-    for c in prange(ncell):
-        for s in range(27):
-            A[c, s] = 0.0
-        cx = c % nx
-        cy = (c // nx) % ny
-        cz = c // (nx * ny)
-        any_inner = False
-        for k in range(cell_start[c], cell_start[c + 1]):
-            i = sorted_idx[k]
-            if bc[i] != INNER:
-                continue
-            any_inner = True
-            A[c, SELF] += diag[i]
-            base = row_base[i]
-            for m in range(row_len[i]):
-                j = col[base + m]
-                d = cell[j]
-                dx = d % nx - cx
-                dy = (d // nx) % ny - cy
-                dz = d // (nx * ny) - cz
-                A[c, 9 * (dz + 1) + 3 * (dy + 1) + dx + 1] += val[base + m]
-        active[c] = 1 if any_inner else 0
-        if not any_inner:
-            A[c, SELF] = 1.0
+@register_jitable
+def galerkin_particle_cell(c, cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
+                           nx, ny, nz, A, active):
+    """Row c of the first coarse level: A[c, s] = sum of the particle entries a_ij with i an inner
+    particle of cell c and j in the cell at slot s; active[c] = 1 when c has an inner particle."""
+    for s in range(27):
+        A[c, s] = 0.0
+    cx = c % nx
+    cy = (c // nx) % ny
+    cz = c // (nx * ny)
+    any_inner = False
+    for k in range(cell_start[c], cell_start[c + 1]):
+        i = sorted_idx[k]
+        if bc[i] != INNER:
+            continue
+        any_inner = True
+        A[c, SELF] += diag[i]
+        base = row_base[i]
+        for m in range(row_len[i]):
+            a = base + m * stride
+            d = int(cell[col[a]])  # signed: the offsets below may be negative
+            dx = d % nx - cx
+            dy = (d // nx) % ny - cy
+            dz = d // (nx * ny) - cz
+            A[c, 9 * (dz + 1) + 3 * (dy + 1) + dx + 1] += val[a]
+    active[c] = 1 if any_inner else 0
+    if not any_inner:
+        A[c, SELF] = 1.0
 
 
-@njit(parallel=True, cache=True)
-def galerkin_coarsen(Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc, nzc):
-    """The stencil of the level that merges 2 x 2 x 2 cells of the level below."""
-    for c in prange(nxc * nyc * nzc):
-        for s in range(27):
-            Ac[c, s] = 0.0
-        kx = c % nxc
-        ky = (c // nxc) % nyc
-        kz = c // (nxc * nyc)
-        any_active = False
-        for ez in range(2):
-            iz = 2 * kz + ez
-            if iz >= nzf:
+@register_jitable
+def galerkin_coarse_cell(c, Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc):
+    """Row c of the level that merges 2 x 2 x 2 cells of the level below (Galerkin product)."""
+    for s in range(27):
+        Ac[c, s] = 0.0
+    kx = c % nxc
+    ky = (c // nxc) % nyc
+    kz = c // (nxc * nyc)
+    any_active = False
+    for ez in range(2):
+        iz = 2 * kz + ez
+        if iz >= nzf:
+            continue
+        for ey in range(2):
+            iy = 2 * ky + ey
+            if iy >= nyf:
                 continue
-            for ey in range(2):
-                iy = 2 * ky + ey
-                if iy >= nyf:
+            for ex in range(2):
+                ix = 2 * kx + ex
+                if ix >= nxf:
                     continue
-                for ex in range(2):
-                    ix = 2 * kx + ex
-                    if ix >= nxf:
+                f = (iz * nyf + iy) * nxf + ix
+                if activef[f] == 0:
+                    continue
+                any_active = True
+                for s in range(27):
+                    a = Af[f, s]
+                    if a == 0.0:
                         continue
-                    f = (iz * nyf + iy) * nxf + ix
-                    if activef[f] == 0:
-                        continue
-                    any_active = True
-                    for s in range(27):
-                        a = Af[f, s]
-                        if a == 0.0:
-                            continue
-                        dx = (ix + s % 3 - 1) // 2 - kx
-                        dy = (iy + (s // 3) % 3 - 1) // 2 - ky
-                        dz = (iz + s // 9 - 1) // 2 - kz
-                        Ac[c, 9 * (dz + 1) + 3 * (dy + 1) + dx + 1] += a
-        activec[c] = 1 if any_active else 0
-        if not any_active:
-            Ac[c, SELF] = 1.0
+                    dx = (ix + s % 3 - 1) // 2 - kx
+                    dy = (iy + (s // 3) % 3 - 1) // 2 - ky
+                    dz = (iz + s // 9 - 1) // 2 - kz
+                    Ac[c, 9 * (dz + 1) + 3 * (dy + 1) + dx + 1] += a
+    activec[c] = 1 if any_active else 0
+    if not any_active:
+        Ac[c, SELF] = 1.0
 
 
-@njit(parallel=True, cache=True)
-def restrict_from_particles(cell_start, sorted_idx, bc, r, rc, act):
-    """rc[c] = sum of r over the inner particles of cell c (active cells ``act``)."""
-    for a in prange(act.shape[0]):
-        c = act[a]
-        s = 0.0
-        for k in range(cell_start[c], cell_start[c + 1]):
-            i = sorted_idx[k]
-            if bc[i] == INNER:
-                s += r[i]
-        rc[c] = s
-
-
-@njit(parallel=True, cache=True)
-def prolong_to_particles(cell, bc, ec, x):
-    for i in prange(x.shape[0]):
+@register_jitable
+def restrict_particle_cell(c, cell_start, sorted_idx, bc, r):
+    """Restriction to the first coarse level: the sum of r over the inner particles of cell c."""
+    s = 0.0
+    for k in range(cell_start[c], cell_start[c + 1]):
+        i = sorted_idx[k]
         if bc[i] == INNER:
-            x[i] += ec[cell[i]]
+            s += r[i]
+    return s
 
 
-@njit(parallel=True, cache=True)
-def restrict_coarsen(rf, activef, nxf, nyf, nzf, rc, act, nxc, nyc):
-    """rc[c] = sum of rf over the active children of each active coarse cell c."""
-    for a in prange(act.shape[0]):
-        c = act[a]
-        kx = c % nxc
-        ky = (c // nxc) % nyc
-        kz = c // (nxc * nyc)
-        s = 0.0
-        for ez in range(2):
-            iz = 2 * kz + ez
-            if iz >= nzf:
+@register_jitable
+def restrict_coarse_cell(c, rf, activef, nxf, nyf, nzf, nxc, nyc):
+    """Restriction between stencil levels: the sum of rf over the active children of c."""
+    kx = c % nxc
+    ky = (c // nxc) % nyc
+    kz = c // (nxc * nyc)
+    s = 0.0
+    for ez in range(2):
+        iz = 2 * kz + ez
+        if iz >= nzf:
+            continue
+        for ey in range(2):
+            iy = 2 * ky + ey
+            if iy >= nyf:
                 continue
-            for ey in range(2):
-                iy = 2 * ky + ey
-                if iy >= nyf:
-                    continue
-                for ex in range(2):
-                    ix = 2 * kx + ex
-                    if ix < nxf and activef[(iz * nyf + iy) * nxf + ix]:
-                        s += rf[(iz * nyf + iy) * nxf + ix]
-        rc[c] = s
+            for ex in range(2):
+                ix = 2 * kx + ex
+                if ix < nxf:
+                    f = (iz * nyf + iy) * nxf + ix
+                    if activef[f]:
+                        s += rf[f]
+    return s
 
 
-@njit(parallel=True, cache=True)
-def prolong_coarsen(ec, nxc, nyc, xf, act, nxf, nyf):
-    """xf[f] += ec[parent of f] for the active fine cells ``act``."""
-    for a in prange(act.shape[0]):
-        f = act[a]
-        ix = f % nxf
-        iy = (f // nxf) % nyf
-        iz = f // (nxf * nyf)
-        xf[f] += ec[((iz // 2) * nyc + iy // 2) * nxc + ix // 2]
+@register_jitable
+def parent_cell(f, nxf, nyf, nxc, nyc):
+    """The cell of the next coarser level that contains cell f (prolongation is piecewise constant)."""
+    ix = f % nxf
+    iy = (f // nxf) % nyf
+    iz = f // (nxf * nyf)
+    return ((iz // 2) * nyc + iy // 2) * nxc + ix // 2
 
 
-@njit(cache=True)
-def _stencil_row(A, x, c, nx, ny, nz):
+@register_jitable
+def stencil_row(A, x, c, nx, ny):
+    """(A x)_c on a stencil level."""
     cx = c % nx
     cy = (c // nx) % ny
     cz = c // (nx * ny)
     s = 0.0
     for k in range(27):
         a = A[c, k]
-        if a == 0.0:
-            continue
-        jx = cx + k % 3 - 1
-        jy = cy + (k // 3) % 3 - 1
-        jz = cz + k // 9 - 1
-        s += a * x[(jz * ny + jy) * nx + jx]
+        if a != 0.0:
+            s += a * x[((cz + k // 9 - 1) * ny + cy + (k // 3) % 3 - 1) * nx + cx + k % 3 - 1]
     return s
-
-
-@njit(parallel=True, cache=True)
-def stencil_smooth(A, b, x, r, act, nx, ny, nz, omega, first):
-    """Damped Jacobi on the active cells of a stencil level: x = omega b / diag (first sweep,
-    from zero) or x += omega (b - A x) / diag (r holds b - A x afterwards, of the input x)."""
-    if first:
-        for a in prange(act.shape[0]):
-            c = act[a]
-            x[c] = omega * b[c] / A[c, SELF]
-        return
-    for a in prange(act.shape[0]):
-        c = act[a]
-        r[c] = b[c] - _stencil_row(A, x, c, nx, ny, nz)
-    for a in prange(act.shape[0]):
-        c = act[a]
-        x[c] += omega * r[c] / A[c, SELF]
-
-
-@njit(parallel=True, cache=True)
-def stencil_residual(A, b, x, r, act, nx, ny, nz):
-    for a in prange(act.shape[0]):
-        c = act[a]
-        r[c] = b[c] - _stencil_row(A, x, c, nx, ny, nz)
-
-
-@njit(parallel=True, cache=True)
-def particle_smooth_first(b, diag, bc, x, omega):
-    for i in prange(b.shape[0]):
-        x[i] = omega * b[i] / diag[i] if bc[i] == INNER else 0.0
-
-
-@njit(parallel=True, cache=True)
-def particle_residual(row_base, row_len, col, val, diag, b, x, r):
-    for i in prange(b.shape[0]):
-        r[i] = b[i] - row_times(i, row_base, row_len, 1, col, val, diag, x)
-
-
-@njit(parallel=True, cache=True)
-def particle_correct(diag, bc, r, x, omega):
-    for i in prange(x.shape[0]):
-        if bc[i] == INNER:
-            x[i] += omega * r[i] / diag[i]
 
 
 @njit(cache=True)
@@ -291,80 +238,80 @@ def coarsest_solve(inv, idx, b, x):
 @dataclass
 class Level:
     shape: tuple
-    A: np.ndarray
-    active: np.ndarray
-    b: np.ndarray
-    x: np.ndarray
-    r: np.ndarray
-    act: np.ndarray = None  # indices of the active cells
+    A: object  # (cells, 27) stencil
+    active: object  # uint8 per cell
+    b: object
+    x: object
+    r: object
+    act: object = None  # indices of the active cells (device array on CUDA)
+    n_act: int = 0
 
 
 class CellMultigrid:
-    """The hierarchy for one PPE (rebuilt every step by :meth:`setup`) and its V-cycle."""
+    """The hierarchy of one PPE (rebuilt every step by :meth:`setup`) and its V-cycle.
 
-    def __init__(self, grid_shape):
+    ``ops`` runs the loops: ``backend_cpu.MgKernels`` or ``backend_cuda.CudaMgKernels``."""
+
+    def __init__(self, grid_shape, ops):
+        self.ops = ops
         self.levels = []
         shape = tuple(int(s) for s in grid_shape)
         while True:
             n = shape[0] * shape[1] * shape[2]
-            self.levels.append(Level(shape, np.zeros((n, 27)), np.zeros(n, dtype=np.uint8), np.zeros(n),
-                                     np.zeros(n), np.zeros(n)))
+            self.levels.append(Level(shape, ops.zeros((n, 27)), ops.zeros(n, np.uint8), ops.zeros(n),
+                                     ops.zeros(n), ops.zeros(n)))
             if n <= COARSEST or shape == (1, 1, 1):
                 break
             shape = tuple((s + 1) // 2 for s in shape)
-        self.coarse_inv = None
-        self.coarse_idx = None
         self.fine_r = None
 
     def setup(self, cell_start, sorted_idx, cell, bc, matrix):
-        row_base, row_len, _, col, val, diag = matrix
-        self.cell_start, self.sorted_idx, self.cell, self.bc = cell_start, sorted_idx, cell, bc
-        self.matrix = (row_base, row_len, col, val, diag)
+        """Coarse matrices of this step's PPE ``matrix`` = (row_base, row_len, stride, col, val, diag)."""
+        o = self.ops
+        self.cell_start, self.sorted_idx, self.cell, self.bc, self.matrix = cell_start, sorted_idx, cell, bc, matrix
         L0 = self.levels[0]
-        galerkin_from_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, col, val, diag,
-                                *L0.shape, L0.A, L0.active)
-        L0.act = np.flatnonzero(L0.active)
+        o.galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L0)
+        L0.act, L0.n_act = o.active_cells(L0.active)
         self.depth = 1
-        while self.depth < len(self.levels) and self.levels[self.depth - 1].act.shape[0] > COARSEST:
+        while self.depth < len(self.levels) and self.levels[self.depth - 1].n_act > COARSEST:
             f, c = self.levels[self.depth - 1], self.levels[self.depth]
-            galerkin_coarsen(f.A, f.active, *f.shape, c.A, c.active, *c.shape)
-            c.act = np.flatnonzero(c.active)
+            o.galerkin_coarsen(f, c)
+            c.act, c.n_act = o.active_cells(c.active)
             self.depth += 1
         last = self.levels[self.depth - 1]
-        D, idx = dense_of_stencil(last.A, last.active, *last.shape)
-        self.coarse_idx = idx
+        A, active = o.to_host(last.A), o.to_host(last.active)
+        D, idx = dense_of_stencil(A, active, *last.shape)
         inv, ok = spd_inverse(D)
         if not ok:  # a cluster without a free-surface neighbour: singular (rare)
             inv = np.linalg.pinv(D, hermitian=True)
             inv = 0.5 * (inv + inv.T)
-        self.coarse_inv = inv
+        self.coarse_inv, self.coarse_idx = o.to_device(inv), o.to_device(idx)
 
-    def _cycle(self, lv, b, x):
-        """x = M_lv b on stencil level lv (levels[lv].b is b)."""
-        L = self.levels[lv]
+    def _cycle(self, lv):
+        """levels[lv].x = M_lv levels[lv].b on stencil level lv."""
+        o, L = self.ops, self.levels[lv]
         if lv == self.depth - 1:
-            coarsest_solve(self.coarse_inv, self.coarse_idx, b, x)
+            o.coarsest_solve(self.coarse_inv, self.coarse_idx, L.b, L.x)
             return
-        nx, ny, nz = L.shape
-        stencil_smooth(L.A, b, x, L.r, L.act, nx, ny, nz, OMEGA, True)
-        stencil_residual(L.A, b, x, L.r, L.act, nx, ny, nz)
         C = self.levels[lv + 1]
-        restrict_coarsen(L.r, L.active, nx, ny, nz, C.b, C.act, C.shape[0], C.shape[1])
-        self._cycle(lv + 1, C.b, C.x)
-        prolong_coarsen(C.x, C.shape[0], C.shape[1], x, L.act, nx, ny)
-        stencil_smooth(L.A, b, x, L.r, L.act, nx, ny, nz, OMEGA, False)
+        o.stencil_smooth_first(L, OMEGA)
+        o.stencil_residual(L)
+        o.restrict_coarsen(L, C)
+        self._cycle(lv + 1)
+        o.prolong_coarsen(C, L)
+        o.stencil_residual(L)
+        o.stencil_correct(L, OMEGA)
 
     def apply(self, r, z):
         """z = M r for a particle vector r (zero off the inner particles)."""
-        row_base, row_len, col, val, diag = self.matrix
+        o = self.ops
         if self.fine_r is None or self.fine_r.shape[0] != r.shape[0]:
-            self.fine_r = np.empty_like(r)
-        t = self.fine_r
-        particle_smooth_first(r, diag, self.bc, z, OMEGA)
-        particle_residual(row_base, row_len, col, val, diag, r, z, t)
-        L0 = self.levels[0]
-        restrict_from_particles(self.cell_start, self.sorted_idx, self.bc, t, L0.b, L0.act)
-        self._cycle(0, L0.b, L0.x)
-        prolong_to_particles(self.cell, self.bc, L0.x, z)
-        particle_residual(row_base, row_len, col, val, diag, r, z, t)
-        particle_correct(diag, self.bc, t, z, OMEGA)
+            self.fine_r = o.zeros(r.shape[0], r.dtype)
+        t, L0 = self.fine_r, self.levels[0]
+        o.particle_smooth_first(r, self.matrix, self.bc, z, OMEGA)
+        o.particle_residual(self.matrix, r, z, t)
+        o.restrict_particles(self.cell_start, self.sorted_idx, self.bc, t, L0)
+        self._cycle(0)
+        o.prolong_particles(self.cell, self.bc, L0, z)
+        o.particle_residual(self.matrix, r, z, t)
+        o.particle_correct(self.matrix, self.bc, t, z, OMEGA)

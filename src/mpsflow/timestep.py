@@ -68,7 +68,7 @@ class Parameters:
     reorder_interval: int
     gradient_form: int  # 0: (P_j + P_i) SPEC eq. 5; 1: (P_j - P_min)
     matrix_dtype: str = "float32"  # storage of the PPE off-diagonal entries
-    solver: str = "jacobi_cg"  # jacobi_cg, cg or mg_cg
+    solver: str = "mg_cg"  # mg_cg, jacobi_cg or cg
 
     @property
     def d_over_n0(self) -> float:

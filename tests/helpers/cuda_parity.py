@@ -1,7 +1,7 @@
 """Run a tiny case on the CPU and on the CUDA backend for a few steps; print the differences as JSON.
 
 Run with NUMBA_ENABLE_CUDASIM=1 (no GPU needed) or on a real GPU.
-    python tests/helpers/cuda_parity.py DIM STEPS [PRECISION]
+    python tests/helpers/cuda_parity.py DIM STEPS [PRECISION [SOLVER]]
 """
 
 import json
@@ -15,22 +15,28 @@ from mpsflow.config import validate
 from mpsflow.run import make_simulation
 
 
-def tiny_case(dim: int):
+def tiny_case(dim: int, solver: str = "jacobi_cg"):
+    raw = _tiny_raw(dim)
+    raw["method"]["solver"] = solver
+    return validate(raw)
+
+
+def _tiny_raw(dim: int):
     if dim == 2:
-        return validate({
+        return {
             "case": {"dimension": 2, "spacing": 0.01, "name": "parity2d"},
             "time": {"dt": 0.0005, "end_time": 0.01},
             "method": {"reorder_interval": 2, "pressure_gradient": "minimum"},  # 3D: the default (symmetric)
             "tank": {"inner_min": [0.0, 0.0], "inner_max": [0.12, 0.12]},
             "fluid": [{"min": [0.0, 0.0], "max": [0.05, 0.08]}],
-        })
-    return validate({
+        }
+    return {
         "case": {"dimension": 3, "spacing": 0.01, "name": "parity3d"},
         "time": {"dt": 0.0005, "end_time": 0.01},
         "method": {"reorder_interval": 2},
         "tank": {"inner_min": [0.0, 0.0, 0.0], "inner_max": [0.05, 0.04, 0.05]},
         "fluid": [{"min": [0.0, 0.0, 0.0], "max": [0.04, 0.04, 0.04]}],
-    })
+    }
 
 
 def main():
@@ -41,14 +47,17 @@ def main():
         print(json.dumps(check_block_reductions()))
         for dim, steps, precision in ((2, 3, "float64"), (3, 3, "float64"), (2, 3, "float32"), (3, 3, "float32")):
             print(json.dumps(compare(dim, steps, precision)), flush=True)
+        for dim in (2, 3):
+            print(json.dumps(compare(dim, 3, "float64", "mg_cg")), flush=True)
         return
     dim, steps = int(sys.argv[1]), int(sys.argv[2])
     precision = sys.argv[3] if len(sys.argv) > 3 else "float64"
-    print(json.dumps(compare(dim, steps, precision)))
+    solver = sys.argv[4] if len(sys.argv) > 4 else "jacobi_cg"
+    print(json.dumps(compare(dim, steps, precision, solver)))
 
 
-def compare(dim, steps, precision):
-    case = tiny_case(dim)
+def compare(dim, steps, precision, solver="jacobi_cg"):
+    case = tiny_case(dim, solver)
     out = {}
     results = {}
     for device in ("cpu", "cuda"):
@@ -61,7 +70,7 @@ def compare(dim, steps, precision):
         results[device] = (p.pos[:, o], p.vel[:, o], p.pressure[o], p.ptype[o], its, sim.backend.name)
     (pc, vc, prc, tc, itc, _), (pg, vg, prg, tg, itg, name) = results["cpu"], results["cuda"]
     out = {
-        "particles": int(pc.shape[1]), "steps": steps, "backend": name, "precision": precision,
+        "particles": int(pc.shape[1]), "steps": steps, "backend": name, "precision": precision, "solver": solver,
         "max_abs_pos": float(np.abs(pc - pg).max()), "max_abs_vel": float(np.abs(vc - vg).max()),
         "max_abs_p": float(np.abs(prc - prg).max()), "p_scale": float(np.abs(prc).max()),
         "v_scale": float(np.abs(vc).max()), "types_equal": bool(np.array_equal(tc, tg)),
