@@ -14,19 +14,7 @@ from mpsflow.pressure import solve_pcg, solve_pcg_preconditioned
 from mpsflow.run import make_simulation
 
 from test_operators import _matrix
-
-
-def _ppe_state(case, steps):
-    """A simulation stopped just after assembling the PPE of step ``steps + 1``."""
-    sim = make_simulation(case)
-    for _ in range(steps):
-        sim.step()
-    sim.build_neighbours()
-    sim.viscosity_and_gravity()
-    sim.backend.predict_positions(sim.state)
-    sim.number_density_and_free_surface()
-    sim.assemble_pressure_equation()
-    return sim
+from test_operators import ppe_state as _ppe_state
 
 
 @pytest.fixture(scope="module")

@@ -150,6 +150,19 @@ def test_free_surface_flags_of_a_block(dim):
     assert inner.sum() > 10 and np.all(bc[inner] == INNER)
 
 
+def ppe_state(case, steps):
+    """A simulation of ``case`` stopped just after assembling the PPE of step ``steps + 1``."""
+    sim = make_simulation(case)
+    for _ in range(steps):
+        sim.step()
+    sim.build_neighbours()
+    sim.viscosity_and_gravity()
+    sim.backend.predict_positions(sim.state)
+    sim.number_density_and_free_surface()
+    sim.assemble_pressure_equation()
+    return sim
+
+
 def _matrix(sim):
     s = sim.state
     n = sim.particles.n
@@ -169,14 +182,7 @@ def test_ppe_matrix_symmetric_and_solution_matches_direct_solve():
         "tank": {"inner_min": [0.0, 0.0], "inner_max": [0.2, 0.2]},
         "fluid": [{"min": [0.0, 0.0], "max": [0.08, 0.12]}],
     })
-    sim = make_simulation(case)
-    for _ in range(20):  # a disordered, moving state
-        sim.step()
-    sim.build_neighbours()
-    sim.viscosity_and_gravity()
-    sim.backend.predict_positions(sim.state)
-    sim.number_density_and_free_surface()
-    sim.assemble_pressure_equation()
+    sim = ppe_state(case, 20)  # a disordered, moving state
     A = _matrix(sim)
     asym = abs(A - A.T).max()
     assert asym <= 1e-12 * abs(A).max()
@@ -204,14 +210,7 @@ def test_float32_matrix_storage_changes_the_pressure_by_rounding_only():
         "fluid": [{"min": [0.0, 0.0], "max": [0.08, 0.12]}],
     }
     assert make_simulation(validate(raw)).params.matrix_dtype == "float32"
-    sim = make_simulation(validate(dict(raw, method={"matrix_precision": "float64"})))
-    for _ in range(20):
-        sim.step()
-    sim.build_neighbours()
-    sim.viscosity_and_gravity()
-    sim.backend.predict_positions(sim.state)
-    sim.number_density_and_free_surface()
-    sim.assemble_pressure_equation()
+    sim = ppe_state(validate(dict(raw, method={"matrix_precision": "float64"})), 20)
     s = sim.state
     assert s.val.dtype == np.float64
     A64 = _matrix(sim)

@@ -68,6 +68,18 @@ def galerkin_particle_cell(c, cell_start, sorted_idx, cell, bc, row_base, row_le
 
 
 @register_jitable
+def child_cell(c, e, nxf, nyf, nzf, nxc, nyc):
+    """The e-th (0..7) of the 2 x 2 x 2 cells of the finer level inside coarse cell c, or -1
+    where that child lies outside the finer grid."""
+    ix = 2 * (c % nxc) + e % 2
+    iy = 2 * ((c // nxc) % nyc) + (e // 2) % 2
+    iz = 2 * (c // (nxc * nyc)) + e // 4
+    if ix >= nxf or iy >= nyf or iz >= nzf:
+        return -1
+    return (iz * nyf + iy) * nxf + ix
+
+
+@register_jitable
 def galerkin_coarse_cell(c, Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc):
     """Row c of the level that merges 2 x 2 x 2 cells of the level below (Galerkin product)."""
     for s in range(27):
@@ -76,30 +88,21 @@ def galerkin_coarse_cell(c, Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc):
     ky = (c // nxc) % nyc
     kz = c // (nxc * nyc)
     any_active = False
-    for ez in range(2):
-        iz = 2 * kz + ez
-        if iz >= nzf:
+    for e in range(8):
+        f = child_cell(c, e, nxf, nyf, nzf, nxc, nyc)
+        if f < 0 or activef[f] == 0:
             continue
-        for ey in range(2):
-            iy = 2 * ky + ey
-            if iy >= nyf:
-                continue
-            for ex in range(2):
-                ix = 2 * kx + ex
-                if ix >= nxf:
-                    continue
-                f = (iz * nyf + iy) * nxf + ix
-                if activef[f] == 0:
-                    continue
-                any_active = True
-                for s in range(27):
-                    a = Af[f, s]
-                    if a == 0.0:
-                        continue
-                    dx = (ix + s % 3 - 1) // 2 - kx
-                    dy = (iy + (s // 3) % 3 - 1) // 2 - ky
-                    dz = (iz + s // 9 - 1) // 2 - kz
-                    Ac[c, 9 * (dz + 1) + 3 * (dy + 1) + dx + 1] += a
+        any_active = True
+        ix = f % nxf
+        iy = (f // nxf) % nyf
+        iz = f // (nxf * nyf)
+        for s in range(27):
+            a = Af[f, s]
+            if a != 0.0:
+                dx = (ix + s % 3 - 1) // 2 - kx
+                dy = (iy + (s // 3) % 3 - 1) // 2 - ky
+                dz = (iz + s // 9 - 1) // 2 - kz
+                Ac[c, 9 * (dz + 1) + 3 * (dy + 1) + dx + 1] += a
     activec[c] = 1 if any_active else 0
     if not any_active:
         Ac[c, SELF] = 1.0
@@ -119,24 +122,11 @@ def restrict_particle_cell(c, cell_start, sorted_idx, bc, r):
 @register_jitable
 def restrict_coarse_cell(c, rf, activef, nxf, nyf, nzf, nxc, nyc):
     """Restriction between stencil levels: the sum of rf over the active children of c."""
-    kx = c % nxc
-    ky = (c // nxc) % nyc
-    kz = c // (nxc * nyc)
     s = 0.0
-    for ez in range(2):
-        iz = 2 * kz + ez
-        if iz >= nzf:
-            continue
-        for ey in range(2):
-            iy = 2 * ky + ey
-            if iy >= nyf:
-                continue
-            for ex in range(2):
-                ix = 2 * kx + ex
-                if ix < nxf:
-                    f = (iz * nyf + iy) * nxf + ix
-                    if activef[f]:
-                        s += rf[f]
+    for e in range(8):
+        f = child_cell(c, e, nxf, nyf, nzf, nxc, nyc)
+        if f >= 0 and activef[f]:
+            s += rf[f]
     return s
 
 
