@@ -522,8 +522,8 @@ class CudaMgKernels:
 
     @staticmethod
     def active_cells(active):
-        idx = np.flatnonzero(active.copy_to_host()).astype(np.int64)
-        return cuda.to_device(idx if idx.shape[0] else np.zeros(1, dtype=np.int64)[:0]), int(idx.shape[0])
+        idx = np.flatnonzero(active.copy_to_host())  # once per level and step: a few kB
+        return cuda.to_device(idx), int(idx.shape[0])
 
     @staticmethod
     def galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L):

@@ -10,7 +10,9 @@ here; each backend supplies four fused loops (``kernels``):
     direction(p, r, diag, beta, pre)                    p = M^-1 r + beta p
     zero(x)                                             x = 0
 
-M is the diagonal of A (Jacobi, ``pre`` = True) or the identity (plain CG).
+M is the diagonal of A (Jacobi, ``pre`` = True) or the identity (plain CG). The general
+:func:`solve_pcg_preconditioned` (multigrid M) uses the same loops with ``pre`` = False, plus
+``dot(a, b)`` and ``direction_z(p, z, beta)`` (p = z + beta p).
 """
 
 from __future__ import annotations

@@ -59,7 +59,6 @@ class Parameters:
     alpha_f0: float
     tol: float
     max_iter: int
-    precondition: bool
     clip: bool
     collision: bool
     collision_dist: float  # [m]
@@ -69,6 +68,11 @@ class Parameters:
     gradient_form: int  # 0: (P_j + P_i) SPEC eq. 5; 1: (P_j - P_min)
     matrix_dtype: str = "float32"  # storage of the PPE off-diagonal entries
     solver: str = "mg_cg"  # mg_cg, jacobi_cg or cg
+
+    @property
+    def precondition(self) -> bool:
+        """Jacobi preconditioner in :func:`mpsflow.pressure.solve_pcg` (solver 'jacobi_cg')."""
+        return self.solver == "jacobi_cg"
 
     @property
     def d_over_n0(self) -> float:
@@ -97,7 +101,7 @@ class Parameters:
             nu=case.physics["viscosity"], gravity=tuple(g), re_n=re_n, re_lap=re_lap, consts=consts,
             gamma=m["gamma"], low=m["surface_low"], high=m["surface_high"],
             alpha_f0=m["surface_alpha"] * consts.f0, tol=m["tolerance"], max_iter=m["max_iterations"],
-            precondition=m["solver"] == "jacobi_cg", clip=m["clip_negative_pressure"],
+            clip=m["clip_negative_pressure"],
             collision=m["collision"], collision_dist=m["collision_distance"] * l0,
             restitution=m["restitution"], courant_max=m["courant_max"],
             reorder_interval=m["reorder_interval"],
