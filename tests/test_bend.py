@@ -8,7 +8,8 @@ import pytest
 from mpsflow.cli import main
 from mpsflow.config import CaseError, load_case
 from mpsflow.geometry import bend_boxes, bend_centreline, build_particles
-from mpsflow.particles import FLUID, lattice_constants
+from mpsflow.lattice import lattice_constants
+from mpsflow.particles import FLUID
 
 PAPER = {"h058": (992_082, 1_386_321), "h068": (1_170_148, 1_564_387), "h078": (1_322_776, 1_717_015)}
 

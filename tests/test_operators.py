@@ -8,7 +8,8 @@ import scipy.sparse.linalg as spla
 from mpsflow import backend_cpu as k
 from mpsflow.config import validate
 from mpsflow.operators import INNER, SURFACE
-from mpsflow.particles import FLUID, kernel_weight, lattice_constants
+from mpsflow.lattice import lattice_constants
+from mpsflow.particles import FLUID, kernel_weight
 from mpsflow.pressure import solve_pcg
 from mpsflow.run import make_simulation
 

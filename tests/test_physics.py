@@ -12,22 +12,31 @@ from mpsflow.validation import (dambreak_front_history, hydrostatic_run, koshizu
 
 @pytest.mark.parametrize("name,tol", [("hydrostatic_2d", 0.03), ("hydrostatic_3d", 0.03)])
 def test_hydrostatic_pressure(cases_dir, name, tol):
-    """Still tank, 1 s: pressure of particles deeper than 3 l0 (mean over 0.9–1 s) within 3 % of
-    rho g (h - z). Measured: 1.1 % (2D), 2.4 % (3D). Displacements: the issue asks <= 0.5 l0 for
-    every particle; the solver does not meet that (surface particles drift up to ~3.6 l0, the lattice
-    rearranges by ~0.6-0.8 l0 on average); here we only guard against blow-up: the mean and the
-    99th percentile. The largest displacement is one surface particle's and chaotic: where surface
-    particles crowd (0.8 l0 apart) one can reach n >= 0.97 n0, count as inner, take a pressure spike
-    of several kPa and be thrown — 12 l0 in the 2D tank with the default solver settings, 2.9-4.4 l0
-    with tolerance 1e-8 or 1e-9 or the float64 matrix (docs/method.md)."""
+    """Still tank, 1 s, close-packed fluid lattice (the shipped cases): pressure of particles deeper
+    than 3 l0 (mean over 0.9–1 s) within 3 % of rho g (H - z). Measured 0.98 % (2D), 0.54 % (3D).
+    Displacement: every particle that starts deeper than 3 l0 stays within 0.5 l0 (measured at
+    most 0.39 l0 in 2D, 0.44 l0 in 3D). The top layers do not: the free-surface layer (P = 0) sinks
+    about 0.5 l0 onto the one below and drifts sideways, up to 1.1 l0 (2D) and 1.5 l0 (3D), which is
+    what the issue's "no particle moves more than 0.5 l0" still misses; held here at 2 l0."""
     case = load_case(cases_dir / f"{name}.toml")
+    assert case.data["case"]["fluid_lattice"] == "close_packed"
     r = hydrostatic_run(case)
     assert r["n_end"] == r["n_start"] and r["lost"] == 0
     err, disp = r["error"], r["displacement"]
-    print(f"{name}: mean relative pressure error {err:.4f}; displacement max {disp.max():.2f} l0, mean {disp.mean():.2f} l0")
+    deep = r["start_depth"] > 3.0
+    print(f"{name}: mean relative pressure error {err:.4f}; displacement max {disp.max():.2f} l0 "
+          f"(deeper than 3 l0: {disp[deep].max():.2f}), mean {disp.mean():.3f} l0")
     assert err <= tol
-    assert disp.mean() < 1.5 and np.percentile(disp, 99) < 6.0
-    assert disp.max() < 30.0  # no particle leaves the tank
+    assert disp[deep].max() <= 0.5
+    assert disp.mean() < 0.25 and disp.max() < 2.0
+
+
+def test_square_lattice_still_tank_shears(cases_dir):
+    """The same 2D tank started on the square lattice: the unstable lattice (test_lattice.py)
+    rearranges — particles deeper than 3 l0 move more than 1 l0 (measured 1.34 l0) within 1 s."""
+    case = load_case(cases_dir / "hydrostatic_2d.toml", overrides=["case.fluid_lattice=square"])
+    r = hydrostatic_run(case)
+    assert r["displacement"][r["start_depth"] > 3.0].max() > 1.0
 
 
 def test_hydrostatic_reference_file_agrees_with_formula():

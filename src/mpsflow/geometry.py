@@ -4,8 +4,9 @@ Every particle sits on one lattice, x = inner_min + (i + 1/2) l0 with integer i.
 marks the open space (the tank's inside minus obstacles); solid lattice points get their layer
 depth from the open space by a Chebyshev distance (a 3×3(×3) dilation per layer, so corners are
 filled): depth 1..wall_layers are wall particles, the next dummy_layers are dummy particles,
-deeper solid points are dropped. Fluid particles are the open points inside a fluid block. The
-top of the tank is open: the grid ends at its rim.
+deeper solid points are dropped. Fluid particles are the open points inside a fluid block, or,
+with ``case.fluid_lattice = "close_packed"``, the open points of a hexagonal / FCC fill of each
+block (:mod:`mpsflow.lattice`). The top of the tank is open: the grid ends at its rim.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import Case, CaseError
+from .lattice import close_packed_fill
 from .particles import DUMMY, FLUID, WALL, ParticleSet
 
 
@@ -147,6 +149,23 @@ def build_bend(case: Case) -> tuple[ParticleSet, Domain]:
     return _build(case, boxes, lo, hi, anchor=np.zeros(3), splash=b["reservoir_height"], open_end=open_end)
 
 
+def _close_packed_fluid(lat: Lattice, blocks, open_mask: np.ndarray) -> np.ndarray:
+    """(dim, N) close-packed fluid points of the blocks (``case.fluid_lattice``): each block filled
+    by :func:`lattice.close_packed_fill`, keeping the points whose nearest square-lattice point is
+    open (not a wall, dummy or obstacle) and that no earlier block already holds."""
+    dim = len(lat.shape)
+    parts = []
+    for k, blk in enumerate(blocks):
+        pts = close_packed_fill(dim, lat.l0, blk["min"], blk["max"])
+        near = np.rint((pts - lat.origin[:, None]) / lat.l0).astype(np.int64)
+        ok = np.all((near >= 0) & (near < np.array(lat.shape)[:, None]), axis=0)
+        ok[ok] = open_mask[tuple(near[:, ok])]
+        for prev in blocks[:k]:
+            ok &= ~np.all((pts > np.array(prev["min"])[:dim, None]) & (pts < np.array(prev["max"])[:dim, None]), axis=0)
+        parts.append(pts[:, ok])
+    return np.concatenate(parts, axis=1) if parts else np.zeros((dim, 0))
+
+
 def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> tuple[ParticleSet, Domain]:
     """Particles on the lattice x = anchor + (i + 1/2) l0 from the open boxes, obstacles and fluid
     blocks. The grid spans the boxes plus wall and dummy layers on every side but the top (open)
@@ -181,10 +200,13 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
     if case.bend.get("enabled"):
         b = case.bend
         blocks.append({"min": [0.0, 0.0, 0.0], "max": [b["reservoir_length"], b["reservoir_width"], b["water_depth"]]})
-    for blk in blocks:
-        fluid |= _inside(lat, np.array(blk["min"]), np.array(blk["max"]))
-    fluid &= open_mask
-    if not fluid.any():
+    close_packed = case.data["case"]["fluid_lattice"] == "close_packed"
+    extra = _close_packed_fluid(lat, blocks, open_mask) if close_packed else np.zeros((dim, 0))
+    if not close_packed:
+        for blk in blocks:
+            fluid |= _inside(lat, np.array(blk["min"]), np.array(blk["max"]))
+        fluid &= open_mask
+    if not fluid.any() and extra.shape[1] == 0:
         raise CaseError(f"{case.path}: [fluid] the fluid blocks contain no particle at spacing {l0:g} m; "
                         "make them larger than l0 or refine case.spacing")
     ptype = np.full(open_mask.shape, 255, dtype=np.uint8)
@@ -192,16 +214,17 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
     ptype[(depth >= 1) & (depth <= case.walls["wall_layers"])] = WALL
     ptype[depth > case.walls["wall_layers"]] = DUMMY
     keep = ptype != 255
-    n_particles = int(np.count_nonzero(keep))
+    n_particles = int(np.count_nonzero(keep)) + extra.shape[1]
     need = n_particles * BYTES_PER_PARTICLE[dim]
     if need > 0.7 * ram:
         raise CaseError(f"{case.path}: [case.spacing] l0 = {l0:g} m gives {n_particles:,} particles, about "
                         f"{need / 2**30:.1f} GiB; this machine has {ram / 2**30:.1f} GiB: use a coarser spacing")
     idx = np.nonzero(keep)
-    pos = np.zeros((3, len(idx[0])))
+    pos = np.zeros((3, len(idx[0]) + extra.shape[1]))
     for a in range(dim):
-        pos[a] = lat.origin[a] + l0 * idx[a]
-    particles = ParticleSet.from_points(pos, ptype[keep])
+        pos[a, :len(idx[0])] = lat.origin[a] + l0 * idx[a]
+    pos[:dim, len(idx[0]):] = extra
+    particles = ParticleSet.from_points(pos, np.concatenate([ptype[keep], np.full(extra.shape[1], FLUID, np.uint8)]))
     dlo = np.zeros(3)
     dhi = np.zeros(3)
     dlo[:dim] = lat.origin - l0

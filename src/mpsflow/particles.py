@@ -1,4 +1,4 @@
-"""Particle storage (struct of arrays) and the reference values of the initial lattice.
+"""Particle storage (struct of arrays); the particle types.
 
 Arrays are flat and per quantity: ``pos`` and ``vel`` are (3, N) so that each component is
 contiguous (2D cases carry z = 0); scalars are (N,). No per-particle Python objects.
@@ -6,7 +6,6 @@ contiguous (2D cases carry z = 0); scalars are (N,). No per-particle Python obje
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,35 +61,3 @@ class ParticleSet:
         self.vel = np.ascontiguousarray(self.vel[:, order])
         for name in ("pressure", "number_density", "ptype", "free_surface", "id"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
-
-
-@dataclass(frozen=True)
-class LatticeConstants:
-    """n0 and λ of an interior particle of the initial lattice, and |F0| of a flat-top particle."""
-
-    n0: float  # number density at re_number_density (SPEC eq. 4)
-    n0_lap: float  # number density at re_laplacian
-    lam: float  # λ at re_laplacian (SPEC eq. 7), in m²
-    f0: float  # |F| of a particle on the flat top of a block (SPEC eq. 9)
-
-
-def lattice_constants(dim: int, l0: float, re_n: float, re_lap: float) -> LatticeConstants:
-    """Sum the kernel over a perfect square/cubic lattice of spacing l0 around the origin."""
-    reach = int(math.ceil(max(re_n, re_lap) / l0)) + 1
-    rng = np.arange(-reach, reach + 1)
-    grids = np.meshgrid(*([rng] * dim), indexing="ij")
-    offs = np.stack([g.ravel() for g in grids], axis=1).astype(np.float64) * l0
-    r = np.sqrt((offs**2).sum(axis=1))
-    keep = r > 0
-    offs, r = offs[keep], r[keep]
-
-    def w(re):
-        return np.where(r < re, re / (0.85 * r + 0.15 * re) - 1.0, 0.0)
-
-    wn, wl = w(re_n), w(re_lap)
-    n0, n0_lap = float(wn.sum()), float(wl.sum())
-    lam = float((wl * r**2).sum() / wl.sum())
-    # Flat top: neighbours at or below the particle along the up axis (the last one).
-    below = offs[:, dim - 1] <= 0
-    fvec = ((-offs[below]) / r[below, None] * wn[below, None]).sum(axis=0) * dim / n0
-    return LatticeConstants(n0=n0, n0_lap=n0_lap, lam=lam, f0=float(np.sqrt((fvec**2).sum())))

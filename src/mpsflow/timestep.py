@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 from .config import Case
 from .geometry import Domain
 from .neighbours import CellGrid
-from .particles import LatticeConstants, ParticleSet, lattice_constants
+from .lattice import LatticeConstants, lattice_constants
+from .particles import ParticleSet
 
 STAGES = ("neighbours", "viscosity", "predict", "number_density", "ppe_assemble", "ppe_solve",
           "correct", "escape")
@@ -94,7 +95,7 @@ class Parameters:
     def from_case(cls, case: Case) -> "Parameters":
         dim, l0, m = case.dim, case.l0, case.method
         re_n, re_lap = m["re_number_density"] * l0, m["re_laplacian"] * l0
-        consts = lattice_constants(dim, l0, re_n, re_lap)
+        consts = lattice_constants(dim, l0, re_n, re_lap, case.data["case"]["fluid_lattice"])
         g = list(case.physics["gravity"]) + [0.0] * (3 - dim)
         return cls(
             dim=dim, l0=l0, dt=case.time["dt"], rho=case.physics["density"],

@@ -164,16 +164,23 @@ class Suite:
         metrics = [
             metric("mean relative pressure error (deeper than 3 l0)", r["error"], "", 0.03, reference="ρ g (H − z)"),
             metric("largest fluid displacement", r["displacement"].max(), "l0", 0.5, reference="still water"),
+            metric("largest displacement of particles starting deeper than 3 l0",
+                   r["displacement"][r["start_depth"] > 3.0].max(), "l0", 0.5, reference="still water"),
             metric("mean fluid displacement", r["displacement"].mean(), "l0"),
             metric("particles lost", r["lost"], "", 0, reference="mass conservation"),
         ]
         return {"title": f"Hydrostatic pressure, still tank, {dim}D",
                 "settings": {"case": f"cases/hydrostatic_{dim}d.toml", "l0": l0, "dt": case.time["dt"],
-                             "t_end": s["t_end"], "particles": r["n_start"]},
+                             "t_end": s["t_end"], "particles": r["n_start"],
+                             "fluid_lattice": case.data["case"]["fluid_lattice"]},
                 "metrics": metrics, "figures": figs,
                 "notes": "Pressure of every fluid particle deeper than 3 l0, averaged over the last "
                          f"{s['t_avg']:g} s, against ρ g (H − z) (shared/data/hydrostatic_check.csv states the formula). "
-                         "The displacement target (≤ 0.5 l0 for every particle) is issue 2's."}
+                         "H: the top fluid layer plus half a layer spacing. The fluid starts on the close-packed "
+                         "lattice (hexagonal / FCC): the square one is an unstable equilibrium of the pressure "
+                         "gradient and shears within 0.1–0.3 s (docs/method.md). The displacement target (≤ 0.5 l0 "
+                         "for every particle) is issue 2's; the free-surface layer, which settles about 0.5 l0 onto "
+                         "the layer below, is what exceeds it."}
 
     def dambreak_2d(self) -> dict:
         from .plot import _plt

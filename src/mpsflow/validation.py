@@ -113,18 +113,27 @@ def self_convergence(T_grid, histories, ratio: float) -> dict:
     return {"differences": diffs, "observed_order": order}
 
 
+def surface_height(z: np.ndarray) -> float:
+    """Free surface of fluid at rest whose particles sit at heights ``z``: the top layer plus half
+    the spacing of the top two layers (square lattice: the block's top, as (i + 1/2) l0 fills it)."""
+    levels = np.unique(np.round(z, 9))
+    return float(levels[-1] + 0.5 * (levels[-1] - levels[-2])) if len(levels) > 1 else float(levels[-1])
+
+
 def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, device: str = "cpu",
                     precision: str = "float64") -> dict:
     """Run a still tank to ``t_end``; each particle's pressure averaged over the last ``t_avg`` s.
 
     Returns the fluid particles deeper than 3 l0 (``depth``, ``pressure``, ``reference`` =
-    rho g (H - z)), their mean relative pressure error ``error``, every fluid particle's
-    displacement in l0 (``displacement``) and the particle counts before and after."""
+    rho g (H - z), H from :func:`surface_height`), their mean relative pressure error ``error``, every fluid particle's
+    displacement in l0 (``displacement``) with its starting depth below H in l0 (``start_depth``)
+    and the particle counts before and after."""
     from .run import make_simulation
 
     sim = make_simulation(case, device, precision)
     p0 = sim.fetch()
     pos0 = p0.pos[:, np.argsort(p0.id)].copy()  # in creation (id) order
+    H = surface_height(pos0[case.dim - 1, p0.ptype[np.argsort(p0.id)] == FLUID])
     n_start = sim.particles.n
     acc, cnt = np.zeros(n_start), 0
     while sim.time < t_end - 1e-9:
@@ -139,11 +148,11 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
     order = np.argsort(p.id)
     pos, ptype = p.pos[:, order], p.ptype[order]
     up = case.dim - 1
-    H = case.fluid[0]["max"][up]
     fl = ptype == FLUID
     deep = fl & (pos[up] < H - 3 * case.l0)
     ref = case.physics["density"] * float(np.linalg.norm(case.physics["gravity"])) * (H - pos[up, deep])
     pm = acc[deep] / max(cnt, 1)
     return {"error": float(np.mean(np.abs(pm - ref) / ref)), "depth": H - pos[up, deep], "pressure": pm,
             "reference": ref, "displacement": np.sqrt(((pos - pos0) ** 2).sum(axis=0))[fl] / case.l0,
+            "start_depth": (H - pos0[up, fl]) / case.l0,
             "n_start": n_start, "n_end": p.n, "lost": sim.last.lost_particles, "H": H}
