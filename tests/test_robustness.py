@@ -7,6 +7,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 from mpsflow import checkpoint
 from mpsflow.cli import main
@@ -134,3 +135,16 @@ def test_ppe_not_converged_stops_the_run(cases_dir, tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 4
     assert "PPE not converged in 3 iterations" in r.stderr and "step 1 " in r.stderr
+
+
+def test_unstable_speed_message_names_the_remedies(cases_dir):
+    """A speed blow-up under the paper's gradient: the message says what to change (docs/method.md)."""
+    from mpsflow.config import load_case
+    from mpsflow.run import Unstable, check_stability, make_simulation
+    from mpsflow.timestep import StepStats
+
+    sim = make_simulation(load_case(cases_dir / "hydrostatic_2d.toml"))
+    with pytest.raises(Unstable) as e:
+        check_stability(sim, StepStats(step=7, time=0.007, max_speed=1e3))
+    msg = str(e.value)
+    assert "speed" in msg and "time.dt" in msg and "method.gamma" in msg and 'pressure_gradient = "minimum"' in msg

@@ -97,13 +97,17 @@ def check_stability(sim: Simulation, st) -> None:
                  f"> {pm.tol:g})")
     if cause is None:
         return
+    hint = ""
+    if pm.gradient_form == 0 and cause.startswith(("speed", "non-finite")):
+        hint = (". The paper's symmetric gradient pumps the pressure at fine spacings (docs/method.md): try a "
+                "smaller time.dt, a smaller method.gamma or method.pressure_gradient = \"minimum\"")
     p = sim.fetch()
     speed = np.sqrt((p.vel ** 2).sum(axis=0))
     speed[p.ptype != FLUID] = 0.0
     speed[~np.isfinite(speed)] = np.inf
     k = int(np.argmax(speed))
     raise Unstable(f"step {st.step} (t = {st.time:.6g} s): {cause}; fastest particle id {int(p.id[k])} at "
-                   f"({', '.join(f'{x:.4g}' for x in p.pos[:sim.case.dim, k])}) m, |V| = {speed[k]:.4g} m/s")
+                   f"({', '.join(f'{x:.4g}' for x in p.pos[:sim.case.dim, k])}) m, |V| = {speed[k]:.4g} m/s{hint}")
 
 
 def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: float | None = None,
