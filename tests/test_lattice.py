@@ -70,3 +70,44 @@ def test_close_packed_case_keeps_clear_of_walls(cases_dir):
     d, _ = cKDTree(p.pos[:, ~fl].T).query(p.pos[:, fl].T)
     assert d.min() >= 0.75 * case.l0
     assert cKDTree(p.pos[:, fl].T).query(p.pos[:, fl].T, 2)[0][:, 1].min() >= 0.75 * case.l0
+
+
+def test_close_packed_fill_keeps_clear_of_an_obstacle(tmp_path):
+    """Close-packed blocks around a solid box on the floor: no fluid point inside the obstacle or
+    closer than 0.7 l0 to any wall or dummy particle, blocks that meet sharing one lattice (no pair closer than 0.7 l0), and the open
+    area filled at the lattice density."""
+    case_file = tmp_path / "obstacle.toml"
+    case_file.write_text("""
+[case]
+dimension = 2
+spacing = 0.01
+fluid_lattice = "close_packed"
+[time]
+dt = 0.001
+end_time = 0.1
+[tank]
+inner_min = [0.0, 0.0]
+inner_max = [0.4, 0.4]
+[[fluid]]
+min = [0.0, 0.0]
+max = [0.15, 0.2]
+[[fluid]]
+min = [0.25, 0.0]
+max = [0.4, 0.2]
+[[fluid]]
+min = [0.15, 0.09]
+max = [0.25, 0.2]
+[[obstacle]]
+min = [0.15, 0.0]
+max = [0.25, 0.09]
+""")
+    case = load_case(case_file)
+    p, _ = build_particles(case)
+    fl = p.ptype == FLUID
+    d, _ = cKDTree(p.pos[:2, ~fl].T).query(p.pos[:2, fl].T)
+    assert d.min() >= 0.7 * case.l0
+    assert cKDTree(p.pos[:2, fl].T).query(p.pos[:2, fl].T, 2)[0][:, 1].min() >= 0.7 * case.l0
+    inside = (p.pos[0, fl] > 0.15) & (p.pos[0, fl] < 0.25) & (p.pos[1, fl] < 0.09)
+    assert not inside.any()
+    open_area = 0.4 * 0.2 - 0.1 * 0.09
+    assert 0.9 * open_area / case.l0 ** 2 < fl.sum() < 1.02 * open_area / case.l0 ** 2

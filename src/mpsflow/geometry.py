@@ -19,6 +19,8 @@ from .config import Case, CaseError
 from .lattice import close_packed_fill
 from .particles import DUMMY, FLUID, WALL, ParticleSet
 
+CLEARANCE = 0.7  # close-packed fluid points keep at least this many l0 from wall and dummy particles
+
 
 # Memory of a run per particle (all arrays, neighbour list and PPE matrix, float64), measured
 # on the 3D benchmark case (~1.2 kB) and the 2D dam break (~0.5 kB), with a margin.
@@ -149,21 +151,31 @@ def build_bend(case: Case) -> tuple[ParticleSet, Domain]:
     return _build(case, boxes, lo, hi, anchor=np.zeros(3), splash=b["reservoir_height"], open_end=open_end)
 
 
-def _close_packed_fluid(lat: Lattice, blocks, open_mask: np.ndarray) -> np.ndarray:
-    """(dim, N) close-packed fluid points of the blocks (``case.fluid_lattice``): each block filled
-    by :func:`lattice.close_packed_fill`, keeping the points whose nearest square-lattice point is
-    open (not a wall, dummy or obstacle) and that no earlier block already holds."""
+def _close_packed_fluid(lat: Lattice, blocks, open_mask: np.ndarray, solid_particle: np.ndarray) -> np.ndarray:
+    """(dim, N) close-packed fluid points of the blocks (``case.fluid_lattice``): one
+    :func:`lattice.close_packed_fill` of the blocks' bounding box (so that blocks that meet share
+    one lattice), keeping the points inside a block whose nearest square-lattice point is open and
+    that lie at least ``CLEARANCE`` l0 from every wall and dummy particle (``solid_particle``
+    marks their lattice points)."""
     dim = len(lat.shape)
-    parts = []
-    for k, blk in enumerate(blocks):
-        pts = close_packed_fill(dim, lat.l0, blk["min"], blk["max"])
-        near = np.rint((pts - lat.origin[:, None]) / lat.l0).astype(np.int64)
-        ok = np.all((near >= 0) & (near < np.array(lat.shape)[:, None]), axis=0)
-        ok[ok] = open_mask[tuple(near[:, ok])]
-        for prev in blocks[:k]:
-            ok &= ~np.all((pts > np.array(prev["min"])[:dim, None]) & (pts < np.array(prev["max"])[:dim, None]), axis=0)
-        parts.append(pts[:, ok])
-    return np.concatenate(parts, axis=1) if parts else np.zeros((dim, 0))
+    shape = np.array(lat.shape)[:, None]
+    lo = np.min([np.array(b["min"])[:dim] for b in blocks], axis=0)
+    hi = np.max([np.array(b["max"])[:dim] for b in blocks], axis=0)
+    pts = close_packed_fill(dim, lat.l0, lo, hi)
+    ok = np.zeros(pts.shape[1], dtype=bool)
+    for b in blocks:
+        ok |= np.all((pts > np.array(b["min"])[:dim, None]) & (pts < np.array(b["max"])[:dim, None]), axis=0)
+    near = np.rint((pts - lat.origin[:, None]) / lat.l0).astype(np.int64)
+    ok &= np.all((near >= 0) & (near < shape), axis=0)
+    ok[ok] = open_mask[tuple(near[:, ok])]
+    for off in np.ndindex(*([3] * dim)):
+        idx = near + (np.array(off) - 1)[:, None]
+        inside = ok & np.all((idx >= 0) & (idx < shape), axis=0)
+        gap = pts[:, inside] - (lat.origin[:, None] + lat.l0 * idx[:, inside])
+        close = np.zeros_like(ok)
+        close[inside] = solid_particle[tuple(idx[:, inside])] & ((gap ** 2).sum(axis=0) < (CLEARANCE * lat.l0) ** 2)
+        ok &= ~close
+    return pts[:, ok]
 
 
 def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> tuple[ParticleSet, Domain]:
@@ -201,7 +213,8 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
         b = case.bend
         blocks.append({"min": [0.0, 0.0, 0.0], "max": [b["reservoir_length"], b["reservoir_width"], b["water_depth"]]})
     close_packed = case.data["case"]["fluid_lattice"] == "close_packed"
-    extra = _close_packed_fluid(lat, blocks, open_mask) if close_packed else np.zeros((dim, 0))
+    solid_particle = (depth >= 1) & (depth <= case.walls["wall_layers"] + case.walls["dummy_layers"])
+    extra = _close_packed_fluid(lat, blocks, open_mask, solid_particle) if close_packed else np.zeros((dim, 0))
     if not close_packed:
         for blk in blocks:
             fluid |= _inside(lat, np.array(blk["min"]), np.array(blk["max"]))
