@@ -42,15 +42,31 @@ COARSEST = 100  # active cells at or below which a level is solved exactly (dens
 
 
 @register_jitable
+def cell_xyz(c, nx, ny):
+    """Integer coordinates of the linear cell index c = (z ny + y) nx + x."""
+    return c % nx, (c // nx) % ny, c // (nx * ny)
+
+
+@register_jitable
+def slot(dx, dy, dz):
+    """Stencil slot (0..26) of the neighbour cell at offset (dx, dy, dz) in -1..1; SELF = slot(0, 0, 0)."""
+    return 9 * (dz + 1) + 3 * (dy + 1) + dx + 1
+
+
+@register_jitable
+def slot_cell(cx, cy, cz, k, nx, ny):
+    """Linear index of the cell at stencil slot k of cell (cx, cy, cz)."""
+    return ((cz + k // 9 - 1) * ny + cy + (k // 3) % 3 - 1) * nx + cx + k % 3 - 1
+
+
+@register_jitable
 def galerkin_particle_cell(c, cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
                            nx, ny, nz, A, active):
     """Row c of the first coarse level: A[c, s] = sum of the particle entries a_ij with i an inner
     particle of cell c and j in the cell at slot s; active[c] = 1 when c has an inner particle."""
     for s in range(27):
         A[c, s] = 0.0
-    cx = c % nx
-    cy = (c // nx) % ny
-    cz = c // (nx * ny)
+    cx, cy, cz = cell_xyz(c, nx, ny)
     any_inner = False
     for k in range(cell_start[c], cell_start[c + 1]):
         i = sorted_idx[k]
@@ -61,11 +77,8 @@ def galerkin_particle_cell(c, cell_start, sorted_idx, cell, bc, row_base, row_le
         base = row_base[i]
         for m in range(row_len[i]):
             a = base + m * stride
-            d = int(cell[col[a]])  # signed: the offsets below may be negative
-            dx = d % nx - cx
-            dy = (d // nx) % ny - cy
-            dz = d // (nx * ny) - cz
-            A[c, 9 * (dz + 1) + 3 * (dy + 1) + dx + 1] += val[a]
+            jx, jy, jz = cell_xyz(int(cell[col[a]]), nx, ny)  # signed: the offsets may be negative
+            A[c, slot(jx - cx, jy - cy, jz - cz)] += val[a]
     active[c] = 1 if any_inner else 0
     if not any_inner:
         A[c, SELF] = 1.0
@@ -75,9 +88,10 @@ def galerkin_particle_cell(c, cell_start, sorted_idx, cell, bc, row_base, row_le
 def child_cell(c, e, nxf, nyf, nzf, nxc, nyc):
     """The e-th (0..7) of the 2 x 2 x 2 cells of the finer level inside coarse cell c, or -1
     where that child lies outside the finer grid."""
-    ix = 2 * (c % nxc) + e % 2
-    iy = 2 * ((c // nxc) % nyc) + (e // 2) % 2
-    iz = 2 * (c // (nxc * nyc)) + e // 4
+    kx, ky, kz = cell_xyz(c, nxc, nyc)
+    ix = 2 * kx + e % 2
+    iy = 2 * ky + (e // 2) % 2
+    iz = 2 * kz + e // 4
     if ix >= nxf or iy >= nyf or iz >= nzf:
         return -1
     return (iz * nyf + iy) * nxf + ix
@@ -88,25 +102,19 @@ def galerkin_coarse_cell(c, Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc):
     """Row c of the level that merges 2 x 2 x 2 cells of the level below (Galerkin product)."""
     for s in range(27):
         Ac[c, s] = 0.0
-    kx = c % nxc
-    ky = (c // nxc) % nyc
-    kz = c // (nxc * nyc)
+    kx, ky, kz = cell_xyz(c, nxc, nyc)
     any_active = False
     for e in range(8):
         f = child_cell(c, e, nxf, nyf, nzf, nxc, nyc)
         if f < 0 or activef[f] == 0:
             continue
         any_active = True
-        ix = f % nxf
-        iy = (f // nxf) % nyf
-        iz = f // (nxf * nyf)
+        ix, iy, iz = cell_xyz(f, nxf, nyf)
         for s in range(27):
             a = Af[f, s]
             if a != 0.0:
-                dx = (ix + s % 3 - 1) // 2 - kx
-                dy = (iy + (s // 3) % 3 - 1) // 2 - ky
-                dz = (iz + s // 9 - 1) // 2 - kz
-                Ac[c, 9 * (dz + 1) + 3 * (dy + 1) + dx + 1] += a
+                Ac[c, slot((ix + s % 3 - 1) // 2 - kx, (iy + (s // 3) % 3 - 1) // 2 - ky,
+                           (iz + s // 9 - 1) // 2 - kz)] += a
     activec[c] = 1 if any_active else 0
     if not any_active:
         Ac[c, SELF] = 1.0
@@ -137,23 +145,19 @@ def restrict_coarse_cell(c, rf, activef, nxf, nyf, nzf, nxc, nyc):
 @register_jitable
 def parent_cell(f, nxf, nyf, nxc, nyc):
     """The cell of the next coarser level that contains cell f (prolongation is piecewise constant)."""
-    ix = f % nxf
-    iy = (f // nxf) % nyf
-    iz = f // (nxf * nyf)
+    ix, iy, iz = cell_xyz(f, nxf, nyf)
     return ((iz // 2) * nyc + iy // 2) * nxc + ix // 2
 
 
 @register_jitable
 def stencil_row(A, x, c, nx, ny):
     """(A x)_c on a stencil level."""
-    cx = c % nx
-    cy = (c // nx) % ny
-    cz = c // (nx * ny)
+    cx, cy, cz = cell_xyz(c, nx, ny)
     s = 0.0
     for k in range(27):
         a = A[c, k]
         if a != 0.0:
-            s += a * x[((cz + k // 9 - 1) * ny + cy + (k // 3) % 3 - 1) * nx + cx + k % 3 - 1]
+            s += a * x[slot_cell(cx, cy, cz, k, nx, ny)]
     return s
 
 
@@ -168,14 +172,10 @@ def dense_of_stencil(A, active, nx, ny, nz):
     D = np.zeros((m, m))
     for a in range(m):
         c = idx[a]
-        cx = c % nx
-        cy = (c // nx) % ny
-        cz = c // (nx * ny)
+        cx, cy, cz = cell_xyz(c, nx, ny)
         for k in range(27):
-            if A[c, k] == 0.0:
-                continue
-            j = ((cz + k // 9 - 1) * ny + cy + (k // 3) % 3 - 1) * nx + cx + k % 3 - 1
-            D[a, pos[j]] += A[c, k]
+            if A[c, k] != 0.0:
+                D[a, pos[slot_cell(cx, cy, cz, k, nx, ny)]] += A[c, k]
     return D, idx
 
 

@@ -132,8 +132,9 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
 
     sim = make_simulation(case, device, precision)
     p0 = sim.fetch()
-    pos0 = p0.pos[:, np.argsort(p0.id)].copy()  # in creation (id) order
-    H = surface_height(pos0[case.dim - 1, p0.ptype[np.argsort(p0.id)] == FLUID])
+    order0 = np.argsort(p0.id)  # creation (id) order
+    pos0 = p0.pos[:, order0].copy()
+    H = surface_height(pos0[case.dim - 1, p0.ptype[order0] == FLUID])
     n_start = sim.particles.n
     acc, cnt = np.zeros(n_start), 0
     while sim.time < t_end - 1e-9:
