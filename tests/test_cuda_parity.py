@@ -38,13 +38,14 @@ def test_cuda_simulator_matches_cpu_float64(dim, steps):
     assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
 
 
-@pytest.mark.parametrize("dim", [2, 3])
-def test_cuda_simulator_multigrid_matches_cpu(dim):
-    """method.solver = 'mg_cg' (the default): the same V-cycle (backend_cuda.CudaMgKernels) as on
-    the CPU (backend_cpu.MgKernels) — the same iteration counts, the same pressure."""
-    d = _run(dim, 3, "float64", "mg_cg")
+@pytest.mark.parametrize("dim,solver", [(2, "mg_cg"), (3, "mg_cg"), (2, "mg_cg:v_cycle")])
+def test_cuda_simulator_multigrid_matches_cpu(dim, solver):
+    """method.solver = 'mg_cg' (the default; additive particle level, and the V-cycle): the same
+    multigrid (backend_cuda.CudaMgKernels) as on the CPU (backend_cpu.MgKernels) — the same
+    iteration counts, the same pressure."""
+    d = _run(dim, 3, "float64", solver)
     print(d)
-    assert d["solver"] == "mg_cg" and d["types_equal"]
+    assert d["solver"] == solver and d["types_equal"]
     assert d["ppe_iterations_cuda"] == d["ppe_iterations_cpu"]
     assert d["max_abs_pos"] <= 1e-9
     assert d["max_abs_vel"] <= 1e-7

@@ -32,9 +32,9 @@ def state_3d():
     return _ppe_state(load_case("cases/dambreak_3d.toml", spacing=0.02), 10)
 
 
-def _hierarchy(sim):
+def _hierarchy(sim, particle_level="additive"):
     s = sim.state
-    mg = CellMultigrid(s.grid.shape, k.MgKernels)
+    mg = CellMultigrid(s.grid.shape, k.MgKernels, particle_level)
     mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag))
     return mg
 
@@ -67,12 +67,13 @@ def test_coarse_matrix_is_the_galerkin_product(which, request):
     assert mg.depth >= 2 if which == "state_3d" else mg.depth >= 1
 
 
+@pytest.mark.parametrize("level", ["additive", "v_cycle"])
 @pytest.mark.parametrize("which", ["state_2d", "state_3d"])
-def test_v_cycle_is_symmetric_and_positive(which, request):
+def test_preconditioner_is_symmetric_and_positive(which, level, request):
     """CG needs M symmetric positive definite: <v, M u> = <u, M v>, <u, M u> > 0."""
     sim = request.getfixturevalue(which)
     s = sim.state
-    mg = _hierarchy(sim)
+    mg = _hierarchy(sim, level)
     inner = s.bc == INNER
     rng = np.random.default_rng(1)
     n = sim.particles.n
@@ -86,12 +87,13 @@ def test_v_cycle_is_symmetric_and_positive(which, request):
         assert np.all(mu[~inner] == 0.0)
 
 
-def test_mg_pcg_matches_direct_solve(state_2d):
+@pytest.mark.parametrize("level", ["additive", "v_cycle"])
+def test_mg_pcg_matches_direct_solve(state_2d, level):
     sim = state_2d
     s = sim.state
     A = _matrix(sim)
     x_direct = spla.spsolve(A.tocsc(), s.b)
-    mg = _hierarchy(sim)
+    mg = _hierarchy(sim, level)
     x = np.zeros(sim.particles.n)
     work = tuple(np.empty(sim.particles.n) for _ in range(4))
     matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
@@ -100,9 +102,11 @@ def test_mg_pcg_matches_direct_solve(state_2d):
     np.testing.assert_allclose(x, x_direct, rtol=0, atol=1e-7 * np.abs(x_direct).max())
 
 
-def test_mg_pcg_needs_far_fewer_iterations_than_jacobi(state_3d):
-    """The reason for the multigrid: at l0 = 2 cm in the 3D dam break Jacobi-PCG needs ~55
-    iterations, the multigrid about 15 (measured; 121 against 23 at 1 cm)."""
+@pytest.mark.parametrize("level, factor", [("additive", 1.8), ("v_cycle", 2.5)])
+def test_mg_pcg_needs_far_fewer_iterations_than_jacobi(state_3d, level, factor):
+    """The reason for the multigrid: at l0 = 2 cm in the 3D dam break Jacobi-PCG needs 73
+    iterations, the additive multigrid 34 (one matrix product each), the V-cycle about 15
+    (three products each); measured."""
     sim = state_3d
     s = sim.state
     matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
@@ -110,11 +114,11 @@ def test_mg_pcg_needs_far_fewer_iterations_than_jacobi(state_3d):
     work = tuple(np.empty(n) for _ in range(4))
     x_j = np.zeros(n)
     it_j, res_j = solve_pcg(k.PcgKernels, matrix, s.b, x_j, 1e-7, 5000, True, work[:3])
-    mg = _hierarchy(sim)
+    mg = _hierarchy(sim, level)
     x_m = np.zeros(n)
     it_m, res_m = solve_pcg_preconditioned(k.PcgKernels, matrix, s.b, x_m, 1e-7, 5000, mg.apply, work)
     assert res_j <= 1e-7 and res_m <= 1e-7
-    assert it_m * 2.5 <= it_j, (it_m, it_j)
+    assert it_m * factor <= it_j, (it_m, it_j)
     np.testing.assert_allclose(x_m, x_j, rtol=0, atol=1e-5 * np.abs(x_j).max())
 
 

@@ -6,7 +6,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from mpsflow import backend_cpu as k
-from mpsflow.config import validate
+from mpsflow.config import load_case, validate
 from mpsflow.operators import INNER, SURFACE
 from mpsflow.lattice import lattice_constants
 from mpsflow.particles import FLUID, kernel_weight
@@ -229,3 +229,33 @@ def test_float32_matrix_storage_changes_the_pressure_by_rounding_only():
         assert res <= 1e-10
         xs.append(x)
     assert np.abs(xs[1] - xs[0]).max() <= 1e-5 * np.abs(xs[0]).max()
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_upper_triangle_product_equals_the_full_rows(dim):
+    """The CPU's CG products use the strict upper triangle (backend_cpu.UpperTriangle): q = A p
+    and p·q as from the full rows to rounding, the same for any thread count."""
+    from numba import get_num_threads, set_num_threads
+
+    case = (load_case("cases/dambreak_3d.toml", spacing=0.03) if dim == 3 else
+            load_case("cases/dambreak_2d.toml"))
+    sim = ppe_state(case, 15)
+    s, n = sim.state, sim.particles.n
+    matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
+    upper = k.UpperTriangle()
+    assert upper.build(matrix, n)
+    assert 2 * (upper.start[-1]) == int(s.row_len.sum())  # exactly half of the off-diagonals
+    p = np.random.default_rng(3).standard_normal(n)
+    q_full, q_sym = np.zeros(n), np.zeros(n)
+    pq_full = k.PcgKernels.matvec_dot(*matrix, p, q_full)
+    pq_sym = k.SymmetricPcgKernels(upper).matvec_dot(*matrix, p, q_sym)
+    np.testing.assert_allclose(q_sym, q_full, rtol=0, atol=1e-12 * np.abs(q_full).max())
+    assert pq_sym == pytest.approx(pq_full, rel=1e-12)
+    threads = get_num_threads()
+    try:
+        set_num_threads(1)
+        q_one = np.zeros(n)
+        k.SymmetricPcgKernels(upper).matvec_dot(*matrix, p, q_one)
+    finally:
+        set_num_threads(threads)
+    assert np.array_equal(q_one, q_sym)

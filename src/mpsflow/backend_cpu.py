@@ -50,38 +50,88 @@ def _count_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx,
 
 
 @njit(parallel=True, cache=True)
-def _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_base, nbr_count, nbr):
+def _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_base, capacity,
+                     nbr, counts):
+    """Write up to capacity[i] neighbours of i from nbr_base[i]; counts[i] = the full count."""
     for i in prange(ptype.shape[0]):
-        nb.scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2,
-                           nbr, np.int64(nbr_base[i]), 1, nbr_count[i])
+        counts[i] = nb.scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2,
+                                       nbr, np.int64(nbr_base[i]), 1, capacity[i])
 
 
-def neighbour_list(pos, ptype, grid, radius, buffer=None):
+def neighbour_list(pos, ptype, grid, radius, buffer=None, previous_count=None):
     """Cell list + neighbour list within ``radius`` in compressed rows (stride 1).
 
     ``buffer``: the previous step's ``nbr`` array, reused when it is large enough (a fresh array
-    of ~20 M entries costs a quarter of the search in page faults). Returns (nbr, nbr_base,
-    nbr_count, sorted_idx, cell_start, cell); ``nbr`` may be longer than the list; the cell list
-    (``cell_start``, ``sorted_idx``, ``cell``) also gives the multigrid its aggregates."""
+    of ~20 M entries costs a quarter of the search in page faults). ``previous_count``: the
+    particles' neighbour counts of the previous list; then each row gets that count plus a margin
+    (:func:`row_capacity`) and one fill pass both finds and writes the neighbours — a count pass
+    and a second fill happen only when some row outgrew its margin (or without a previous list).
+    Returns (nbr, nbr_base, nbr_count, sorted_idx, cell_start, cell); rows may have gaps between
+    them and ``nbr`` may be longer than the list; the cell list (``cell_start``, ``sorted_idx``,
+    ``cell``) also gives the multigrid its aggregates."""
     ox, oy, oz = grid.origin
     nx, ny, nz = grid.shape
     inv_w = 1.0 / grid.width
     cell_start, sorted_idx, cell = cell_sort(pos, ptype, ox, oy, oz, inv_w, nx, ny, nz)
     n = ptype.shape[0]
-    nbr_count = np.zeros(n, dtype=np.uint32)
     r2 = radius * radius
-    _count_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_count)
-    ends = np.cumsum(nbr_count, dtype=np.uint64)
-    total = int(ends[-1]) if n else 0
+    nbr_count = np.zeros(n, dtype=np.uint32)
+    if previous_count is not None and previous_count.shape[0] == n:
+        nbr, nbr_base = _rows(row_capacity(previous_count), buffer)
+        _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_base,
+                         _capacity_of(nbr_base, nbr.shape[0]), nbr, nbr_count)
+        if not _overflowed(nbr_base, nbr.shape[0], nbr_count):
+            return nbr, nbr_base, nbr_count, sorted_idx, cell_start, cell
+    else:
+        _count_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_count)
+    nbr, nbr_base = _rows(nbr_count, buffer)
+    _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_base, nbr_count,
+                     nbr, nbr_count)
+    return nbr, nbr_base, nbr_count, sorted_idx, cell_start, cell
+
+
+@njit(parallel=True, cache=True)
+def row_capacity(count):
+    """Room for a particle's neighbours next step: its count now plus 6 plus 1/8 (a particle's
+    count changes by a few per step; an overflow only costs the two-pass search)."""
+    cap = np.empty(count.shape[0], dtype=np.uint32)
+    for i in prange(count.shape[0]):
+        cap[i] = count[i] + 6 + count[i] // 8
+    return cap
+
+
+def _rows(lengths, buffer):
+    """Row starts for rows of the given lengths, and a list array that holds them (``buffer`` if
+    large enough)."""
+    ends = np.cumsum(lengths, dtype=np.uint64)
+    total = int(ends[-1]) if lengths.shape[0] else 0
     if total >= 2**32:
         raise MemoryError("neighbour list exceeds 2^32 entries")
-    nbr_base = (ends - nbr_count).astype(np.uint32)
+    base = (ends - lengths).astype(np.uint32)
     if buffer is not None and buffer.shape[0] >= max(total, 1):
-        nbr = buffer
-    else:
-        nbr = np.empty(max(int(total * 1.2), 1), dtype=np.uint32)  # headroom for the next steps
-    _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_base, nbr_count, nbr)
-    return nbr, nbr_base, nbr_count, sorted_idx, cell_start, cell
+        return buffer, base
+    return np.empty(max(int(total * 1.2), 1), dtype=np.uint32), base  # headroom for the next steps
+
+
+@njit(parallel=True, cache=True)
+def _capacity_of(base, size):
+    """Row i's room: up to the next row's start (the last row: up to ``size``)."""
+    n = base.shape[0]
+    cap = np.empty(n, dtype=np.uint32)
+    for i in prange(n):
+        cap[i] = (base[i + 1] if i + 1 < n else size) - base[i]
+    return cap
+
+
+@njit(parallel=True, cache=True)
+def _overflowed(base, size, count):
+    n = base.shape[0]
+    bad = 0
+    for i in prange(n):
+        room = (base[i + 1] if i + 1 < n else size) - base[i]
+        if count[i] > room:
+            bad += 1
+    return bad > 0
 
 
 # ---------------------------------------------------------------- explicit stages
@@ -266,6 +316,118 @@ def _direction_z(p, z, beta):
         p[i] = z[i] + beta * p[i]
 
 
+# ---------------------------------------------------------------- symmetric matrix products
+# The PPE matrix is symmetric and the CG loop is bound by the memory traffic of its product with
+# the search direction, so the CPU stores the strict upper triangle once more (half the entries)
+# and forms q = A p from it: row i adds a_ij p_j to q_i and a_ij p_i to q_j. The scatter to q_j
+# goes to a private buffer of each of SYM_CHUNKS fixed chunks of rows (so the sums, in a fixed
+# order, are the same for any thread count); j - i <= W (the matrix's bandwidth, small because
+# particles are ordered by cell), so a chunk's buffer spans its rows plus W, and q_i sums the own
+# chunk's buffer and those of the earlier chunks that reach i. Measured on the 3D dam-break PPE
+# (6.9 M entries, 2 threads): 3.7 ms instead of 8-9.7 ms per product (docs/performance.md).
+SYM_CHUNKS = 16
+
+
+@njit(parallel=True, cache=True)
+def _count_upper(row_base, row_len, col, cnt):
+    for i in prange(row_len.shape[0]):
+        c = 0
+        a = row_base[i]
+        for kk in range(row_len[i]):
+            if col[a + kk] > i:
+                c += 1
+        cnt[i] = c
+
+
+@njit(parallel=True, cache=True)
+def _fill_upper(row_base, row_len, col, val, start, col_u, val_u):
+    """Strict upper triangle into compressed rows start[i]..start[i+1]; returns the bandwidth W."""
+    n = row_len.shape[0]
+    wmax = np.zeros(NBLOCKS, dtype=np.int64)
+    size = (n + NBLOCKS - 1) // NBLOCKS
+    for blk in prange(NBLOCKS):
+        w = 0
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            a = row_base[i]
+            c = start[i]
+            for kk in range(row_len[i]):
+                j = col[a + kk]
+                if j > i:
+                    col_u[c] = j
+                    val_u[c] = val[a + kk]
+                    c += 1
+                    w = max(w, j - i)
+        wmax[blk] = w
+    return wmax.max()
+
+
+class UpperTriangle:
+    """The strict upper triangle of one step's PPE matrix (compressed rows), buffers kept between
+    steps; :meth:`build` returns False when the bandwidth is too large for the chunk buffers (then
+    the full rows are used)."""
+
+    def __init__(self):
+        self.start = self.col = self.val = self.loc = None
+        self.width = 0
+
+    def build(self, matrix, n):
+        row_base, row_len, _stride, col, val, _diag = matrix
+        cnt = np.empty(n + 1, dtype=np.int64)
+        cnt[0] = 0
+        _count_upper(row_base, row_len, col, cnt[1:])
+        start = np.cumsum(cnt)
+        total = int(start[-1])
+        if self.col is None or self.col.shape[0] < total or self.val.dtype != val.dtype:
+            self.col = np.empty(int(total * 1.2) + 16, dtype=np.uint32)
+            self.val = np.empty(self.col.shape[0], dtype=val.dtype)
+        self.start = start
+        self.width = int(_fill_upper(row_base, row_len, col, val, start, self.col, self.val))
+        chunk = (n + SYM_CHUNKS - 1) // SYM_CHUNKS
+        if self.width > 4 * max(chunk, 1):
+            return False
+        size = SYM_CHUNKS * (chunk + self.width)
+        if self.loc is None or self.loc.shape[0] < size:
+            self.loc = np.empty(size)
+        return True
+
+
+@njit(parallel=True, cache=True)
+def _sym_matvec_dot(start, col_u, val_u, width, loc, diag, p, q):
+    """q = A p from the diagonal and the strict upper triangle; returns p·q (blocked)."""
+    n = p.shape[0]
+    chunk = (n + SYM_CHUNKS - 1) // SYM_CHUNKS
+    span = chunk + width
+    for t in prange(SYM_CHUNKS):
+        a0 = t * chunk
+        a1 = min(n, a0 + chunk)
+        off = t * span - a0
+        for m in range(t * span, (t + 1) * span):
+            loc[m] = 0.0
+        for i in range(a0, a1):
+            pi = p[i]
+            s = 0.0
+            for e in range(start[i], start[i + 1]):
+                j = col_u[e]
+                v = val_u[e]
+                s += v * p[j]
+                loc[off + j] += v * pi
+            loc[off + i] += s
+    part = np.zeros(NBLOCKS)
+    size = (n + NBLOCKS - 1) // NBLOCKS
+    for blk in prange(NBLOCKS):
+        acc = 0.0
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            t = i // chunk
+            qi = diag[i] * p[i]
+            while t >= 0 and i < t * chunk + span:
+                qi += loc[t * span + i - t * chunk]
+                t -= 1
+            q[i] = qi
+            acc += p[i] * qi
+        part[blk] = acc
+    return part.sum()
+
+
 class PcgKernels:
     """The four fused loops of PCG on the CPU (see :func:`mpsflow.pressure.solve_pcg`)."""
 
@@ -281,6 +443,18 @@ class PcgKernels:
         x[:] = 0.0
 
 
+class SymmetricPcgKernels(PcgKernels):
+    """PcgKernels whose matrix products in the CG loop use the upper triangle ``upper`` of the
+    same matrix (:class:`UpperTriangle`); the initial residual uses the full rows."""
+
+    def __init__(self, upper):
+        self.upper = upper
+
+    def matvec_dot(self, row_base, row_len, stride, col, val, diag, p, q):
+        u = self.upper
+        return _sym_matvec_dot(u.start, u.col, u.val, u.width, u.loc, diag, p, q)
+
+
 @njit(parallel=True, cache=True)
 def clip_and_zero(pressure, bc, clip):
     """P = 0 off the unknowns (surface, dummy, lost); optionally P = max(P, 0)."""
@@ -292,9 +466,11 @@ def clip_and_zero(pressure, bc, clip):
 # ---------------------------------------------------------------- multigrid preconditioner loops
 @njit(parallel=True, cache=True)
 def _mg_galerkin_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag, nx, ny, nz,
-                           A, active):
+                           A, active, code):
+    for i in prange(cell.shape[0]):
+        code[i] = mg.cell_code(cell[i], nx, ny)
     for c in prange(nx * ny * nz):
-        mg.galerkin_particle_cell(c, cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
+        mg.galerkin_particle_cell(c, cell_start, sorted_idx, code, bc, row_base, row_len, stride, col, val, diag,
                                   nx, ny, nz, A, active)
 
 
@@ -393,8 +569,10 @@ class MgKernels:
     @staticmethod
     def galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L):
         row_base, row_len, stride, col, val, diag = matrix
+        if L.code is None or L.code.shape[0] != cell.shape[0]:
+            L.code = np.empty(cell.shape[0], dtype=np.int64)
         _mg_galerkin_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
-                               *L.shape, L.A, L.active)
+                               *L.shape, L.A, L.active, L.code)
 
     @staticmethod
     def galerkin_coarsen(F, C):

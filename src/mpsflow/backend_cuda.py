@@ -404,11 +404,18 @@ class CudaPcgKernels:
 
 # ---------------------------------------------------------------- multigrid preconditioner loops
 @cuda.jit
-def k_mg_galerkin_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
+def k_mg_cell_codes(cell, nx, ny, code):
+    i = cuda.grid(1)
+    if i < cell.shape[0]:
+        code[i] = mg.cell_code(cell[i], nx, ny)
+
+
+@cuda.jit
+def k_mg_galerkin_particles(cell_start, sorted_idx, code, bc, row_base, row_len, stride, col, val, diag,
                             nx, ny, nz, A, active):
     c = cuda.grid(1)
     if c < nx * ny * nz:
-        mg.galerkin_particle_cell(c, cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
+        mg.galerkin_particle_cell(c, cell_start, sorted_idx, code, bc, row_base, row_len, stride, col, val, diag,
                                   nx, ny, nz, A, active)
 
 
@@ -529,7 +536,11 @@ class CudaMgKernels:
     def galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L):
         row_base, row_len, stride, col, val, diag = matrix
         nx, ny, nz = L.shape
-        k_mg_galerkin_particles[_blocks(nx * ny * nz), TPB](cell_start, sorted_idx, cell, bc, row_base, row_len,
+        n = cell.shape[0]
+        if L.code is None or L.code.shape[0] != n:
+            L.code = cuda.device_array(n, dtype=np.int64)
+        k_mg_cell_codes[_blocks(n), TPB](cell, nx, ny, L.code)
+        k_mg_galerkin_particles[_blocks(nx * ny * nz), TPB](cell_start, sorted_idx, L.code, bc, row_base, row_len,
                                                             stride, col, val, diag, nx, ny, nz, L.A, L.active)
 
     @staticmethod
@@ -752,7 +763,7 @@ class CudaBackend:
         matrix = (s.nbr_base, s.row_len, s.stride, s.col, s.val, s.diag)
         if pm.solver == "mg_cg":
             if s.multigrid is None:
-                s.multigrid = CellMultigrid(s.grid.shape, CudaMgKernels)
+                s.multigrid = CellMultigrid(s.grid.shape, CudaMgKernels, pm.mg_particle_level)
             s.multigrid.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)
             it, res = solve_pcg_preconditioned(self.pcg, matrix, s.b, s.pressure, pm.tol, pm.max_iter,
                                                s.multigrid.apply, s.work)

@@ -66,6 +66,7 @@ class CpuState:
     cell_start: np.ndarray = None
     cell: np.ndarray = None
     multigrid: object = None
+    upper: object = None  # backend_cpu.UpperTriangle: the PPE matrix's upper half for CG's products
 
 
 class CpuBackend:
@@ -99,7 +100,7 @@ class CpuBackend:
             self._reorder(s, s.sorted_idx)
         pos = s.pos_star if at_star else s.p.pos
         (s.nbr, s.nbr_base, s.nbr_count, s.sorted_idx, s.cell_start,
-         s.cell) = k.neighbour_list(pos, s.p.ptype, s.grid, pm.search_radius, s.nbr)
+         s.cell) = k.neighbour_list(pos, s.p.ptype, s.grid, pm.search_radius, s.nbr, s.nbr_count)
         if s.col is None or s.col.shape[0] < s.nbr.shape[0]:
             size = int(s.nbr.shape[0] * 1.2) + 16
             s.col = np.zeros(size, dtype=np.uint32)
@@ -110,6 +111,8 @@ class CpuBackend:
         for name in ("b", "diag", "bc"):
             setattr(s, name, getattr(s, name)[order].copy())
         s.row_len = s.row_len[order].copy()
+        if s.nbr_count is not None:  # the capacities of the next neighbour list
+            s.nbr_count = s.nbr_count[order].copy()
         s.pos_star = s.p.pos.copy()
 
     def viscosity_and_gravity(self, s: CpuState):
@@ -147,14 +150,17 @@ class CpuBackend:
         if s.work is None or s.work[0].shape[0] != s.p.n:
             s.work = tuple(np.empty(s.p.n) for _ in range(4))
         matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
+        if s.upper is None:
+            s.upper = k.UpperTriangle()
+        kernels = k.SymmetricPcgKernels(s.upper) if s.upper.build(matrix, s.p.n) else k.PcgKernels
         if pm.solver == "mg_cg":
             if s.multigrid is None:
-                s.multigrid = CellMultigrid(s.grid.shape, k.MgKernels)
+                s.multigrid = CellMultigrid(s.grid.shape, k.MgKernels, pm.mg_particle_level)
             s.multigrid.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)
-            it, res = solve_pcg_preconditioned(k.PcgKernels, matrix, s.b, s.p.pressure, pm.tol, pm.max_iter,
+            it, res = solve_pcg_preconditioned(kernels, matrix, s.b, s.p.pressure, pm.tol, pm.max_iter,
                                                s.multigrid.apply, s.work)
         else:
-            it, res = solve_pcg(k.PcgKernels, matrix, s.b, s.p.pressure, pm.tol, pm.max_iter, pm.precondition,
+            it, res = solve_pcg(kernels, matrix, s.b, s.p.pressure, pm.tol, pm.max_iter, pm.precondition,
                                 s.work[:3])
         k.clip_and_zero(s.p.pressure, s.bc, pm.clip)
         return it, res

@@ -8,10 +8,14 @@ in adjacent cells, so the coarse matrix is a 27-point stencil on the cell grid. 
 merge 2 x 2 x 2 cells and stay 27-point stencils. The smallest level is solved exactly (dense
 inverse of its active cells, computed once per step).
 
-One V-cycle (damped Jacobi, one sweep before and one after the coarse correction; the sweep
-before starts from zero) is a fixed symmetric positive operator M, so CG with M converges like CG.
-The setup is one pass over the matrix per step plus the small coarse products, in parallel.
-Measured on the 3D dam break: 21 instead of 121 iterations (l0 = 1 cm), docs/performance.md.
+On the stencil levels one V-cycle (damped Jacobi, one sweep before and one after the coarse
+correction; the sweep before starts from zero). On the particle level either the same
+('v_cycle') or, the default, 'additive': M = ω D^-1 + P M_c P^T, the Jacobi term and the coarse
+correction of the same vector, which needs no product with the particle matrix. Either way M is a
+fixed symmetric positive operator, so CG with M converges like CG. The setup is one pass over the
+matrix per step plus the small coarse products, in parallel. Measured on the 3D dam break
+(323,520 particles): 34 (additive) or 22 (V-cycle) instead of ~150 Jacobi-PCG iterations per
+step, the additive steps 15 % faster, docs/performance.md.
 
 Stencil slots: s = 9 (dz + 1) + 3 (dy + 1) + (dx + 1) for the neighbour cell at offset
 (dx, dy, dz); slot 13 is the cell itself. Inactive cells (no inner particle) are identity rows.
@@ -38,6 +42,10 @@ SELF = 13
 # break at l0 = 1 cm (152,643 particles, steps 10-40): 22.4 PPE it/step at 2/3, 21.0 at 0.8,
 # 20.2 at 0.9.
 OMEGA = 0.9
+# Weight of the Jacobi term of the additive particle level, M = ω D^-1 + P M_c P^T. Measured on
+# the 3D dam break (323,520 particles, step 20, one PPE): 48 / 49 / 51 / 52 / 55 / 58 iterations
+# at ω = 0.5 / 0.7 / 0.9 / 1.1 / 1.4 / 1.8; fastest solve at 0.7.
+OMEGA_ADDITIVE = 0.7
 COARSEST = 100  # active cells at or below which a level is solved exactly (dense inverse)
 
 
@@ -59,11 +67,24 @@ def slot_cell(cx, cy, cz, k, nx, ny):
     return ((cz + k // 9 - 1) * ny + cy + (k // 3) % 3 - 1) * nx + cx + k % 3 - 1
 
 
+CODE_BITS = 21  # cell coordinates packed into one int64: x | y << 21 | z << 42
+CODE_MASK = (1 << CODE_BITS) - 1
+
+
 @register_jitable
-def galerkin_particle_cell(c, cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
+def cell_code(c, nx, ny):
+    """The integer coordinates of cell c packed into one int64 (computed once per particle, so
+    that the Galerkin product decodes a neighbour's cell with shifts instead of divisions)."""
+    cx, cy, cz = cell_xyz(int(c), nx, ny)
+    return cx | (cy << CODE_BITS) | (cz << (2 * CODE_BITS))
+
+
+@register_jitable
+def galerkin_particle_cell(c, cell_start, sorted_idx, code, bc, row_base, row_len, stride, col, val, diag,
                            nx, ny, nz, A, active):
     """Row c of the first coarse level: A[c, s] = sum of the particle entries a_ij with i an inner
-    particle of cell c and j in the cell at slot s; active[c] = 1 when c has an inner particle."""
+    particle of cell c and j in the cell at slot s; active[c] = 1 when c has an inner particle.
+    ``code``: :func:`cell_code` of every particle's cell."""
     for s in range(27):
         A[c, s] = 0.0
     cx, cy, cz = cell_xyz(c, nx, ny)
@@ -77,8 +98,9 @@ def galerkin_particle_cell(c, cell_start, sorted_idx, cell, bc, row_base, row_le
         base = row_base[i]
         for m in range(row_len[i]):
             a = base + m * stride
-            jx, jy, jz = cell_xyz(int(cell[col[a]]), nx, ny)  # signed: the offsets may be negative
-            A[c, slot(jx - cx, jy - cy, jz - cz)] += val[a]
+            cj = code[col[a]]
+            A[c, slot((cj & CODE_MASK) - cx, ((cj >> CODE_BITS) & CODE_MASK) - cy,
+                      (cj >> (2 * CODE_BITS)) - cz)] += val[a]
     active[c] = 1 if any_inner else 0
     if not any_inner:
         A[c, SELF] = 1.0
@@ -239,6 +261,7 @@ class Level:
     r: object
     act: object = None  # indices of the active cells (device array on CUDA)
     n_act: int = 0
+    code: object = None  # level 0 only: cell_code of every particle's cell
 
 
 class CellMultigrid:
@@ -246,8 +269,11 @@ class CellMultigrid:
 
     ``ops`` runs the loops: ``backend_cpu.MgKernels`` or ``backend_cuda.CudaMgKernels``."""
 
-    def __init__(self, grid_shape, ops):
+    def __init__(self, grid_shape, ops, particle_level="additive"):
+        if particle_level not in ("additive", "v_cycle"):
+            raise ValueError(f"particle_level must be 'additive' or 'v_cycle', not {particle_level!r}")
         self.ops = ops
+        self.particle_level = particle_level
         self.levels = []
         shape = tuple(int(s) for s in grid_shape)
         while True:
@@ -297,8 +323,19 @@ class CellMultigrid:
         o.stencil_correct(L, OMEGA)
 
     def apply(self, r, z):
-        """z = M r for a particle vector r (zero off the inner particles)."""
+        """z = M r for a particle vector r (zero off the inner particles).
+
+        'additive': z = ω D^-1 r + P M_c P^T r — the Jacobi term and the coarse correction of r,
+        added (no particle-matrix product); 'v_cycle': the multiplicative V-cycle, pre-smoothing,
+        coarse correction of the residual, post-smoothing (two particle-matrix products)."""
         o = self.ops
+        if self.particle_level == "additive":
+            L0 = self.levels[0]
+            o.particle_smooth_first(r, self.matrix, self.bc, z, OMEGA_ADDITIVE)
+            o.restrict_particles(self.cell_start, self.sorted_idx, self.bc, r, L0)
+            self._cycle(0)
+            o.prolong_particles(self.cell, self.bc, L0, z)
+            return
         if self.fine_r is None or self.fine_r.shape[0] != r.shape[0]:
             self.fine_r = o.zeros(r.shape[0], r.dtype)
         t, L0 = self.fine_r, self.levels[0]

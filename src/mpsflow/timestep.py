@@ -69,6 +69,7 @@ class Parameters:
     gradient_form: int  # 0: (P_j + P_i) SPEC eq. 5; 1: (P_j - P_min)
     matrix_dtype: str = "float32"  # storage of the PPE off-diagonal entries
     solver: str = "mg_cg"  # mg_cg, jacobi_cg or cg
+    mg_particle_level: str = "additive"  # additive or v_cycle (solver mg_cg)
 
     @property
     def precondition(self) -> bool:
@@ -108,6 +109,7 @@ class Parameters:
             reorder_interval=m["reorder_interval"],
             gradient_form=0 if m["pressure_gradient"] == "symmetric" else 1,
             matrix_dtype=m["matrix_precision"], solver=m["solver"],
+            mg_particle_level=m["multigrid_particle_level"],
         )
 
 

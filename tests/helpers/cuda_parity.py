@@ -16,8 +16,12 @@ from mpsflow.run import make_simulation
 
 
 def tiny_case(dim: int, solver: str = "jacobi_cg"):
+    """``solver``: a method.solver value, or 'mg_cg:LEVEL' with method.multigrid_particle_level."""
     raw = _tiny_raw(dim)
+    solver, _, level = solver.partition(":")
     raw["method"]["solver"] = solver
+    if level:
+        raw["method"]["multigrid_particle_level"] = level
     return validate(raw)
 
 
@@ -49,6 +53,7 @@ def main():
             print(json.dumps(compare(dim, steps, precision)), flush=True)
         for dim in (2, 3):
             print(json.dumps(compare(dim, 3, "float64", "mg_cg")), flush=True)
+            print(json.dumps(compare(dim, 3, "float64", "mg_cg:v_cycle")), flush=True)
         return
     dim, steps = int(sys.argv[1]), int(sys.argv[2])
     precision = sys.argv[3] if len(sys.argv) > 3 else "float64"
