@@ -60,3 +60,20 @@ def test_single_pass_with_last_counts_equals_two_passes(moved, previous):
         np.testing.assert_array_equal(a, b)
     if previous == "last":  # the single pass left gaps between rows
         assert not np.array_equal(got[1], ref[1])
+
+
+def test_skin_from_the_last_speed_changes_nothing_but_the_list_length():
+    """The list's skin follows the largest speed (Parameters.skin_for) instead of the fixed
+    2 C_max l0: the extra neighbours of the fixed skin lie beyond every operator's radius, so the
+    run is the same bit for bit, with a shorter list (2D dam break, 300 steps)."""
+    sims = [make_simulation(load_case("cases/dambreak_2d.toml")) for _ in range(2)]
+    fixed = sims[1].params
+    fixed.skin_for = lambda speed: fixed.skin
+    for _ in range(300):
+        for sim in sims:
+            sim.step()
+    a, b = (sim.fetch() for sim in sims)
+    assert np.array_equal(a.pos, b.pos) and np.array_equal(a.pressure, b.pressure)
+    assert sims[0].skin < 0.7 * fixed.skin
+    assert sims[0].state.nbr_count.sum() < 0.95 * sims[1].state.nbr_count.sum()
+    assert sims[0].last.max_speed > 0.5  # the front runs: the skin did follow a moving flow

@@ -677,7 +677,7 @@ class CudaBackend:
         return p
 
     # -------------------------------------------------------------- stages
-    def build_neighbours(self, s, reorder=False, at_star=False):
+    def build_neighbours(self, s, reorder=False, at_star=False, radius=None):
         pm, g = s.params, s.grid
         if reorder and s.have_sort:
             self._reorder(s)
@@ -693,7 +693,7 @@ class CudaBackend:
         k_cell_scatter[nb_, TPB](s.cell, s.fill, s.sorted_idx)
         k_sort_cells[_blocks(ncells + 1), TPB](s.cell_start, s.sorted_idx, ncells)
         s.have_sort = True
-        r2 = pm.search_radius ** 2
+        r2 = (radius or pm.search_radius) ** 2
         while True:
             s.overflow.copy_to_device(np.zeros(1, dtype=np.int64))
             k_neighbours[nb_, TPB](pos, s.ptype, s.cell_start, s.sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2,

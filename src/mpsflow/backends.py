@@ -94,13 +94,14 @@ class CpuBackend:
         return s.p
 
     # -------------------------------------------------------------- stages
-    def build_neighbours(self, s: CpuState, reorder=False, at_star=False):
+    def build_neighbours(self, s: CpuState, reorder=False, at_star=False, radius=None):
         pm = s.params
         if reorder and s.sorted_idx is not None:
             self._reorder(s, s.sorted_idx)
         pos = s.pos_star if at_star else s.p.pos
         (s.nbr, s.nbr_base, s.nbr_count, s.sorted_idx, s.cell_start,
-         s.cell) = k.neighbour_list(pos, s.p.ptype, s.grid, pm.search_radius, s.nbr, s.nbr_count)
+         s.cell) = k.neighbour_list(pos, s.p.ptype, s.grid, radius or pm.search_radius, s.nbr,
+                                    s.nbr_count)
         if s.col is None or s.col.shape[0] < s.nbr.shape[0]:
             size = int(s.nbr.shape[0] * 1.2) + 16
             s.col = np.zeros(size, dtype=np.uint32)

@@ -5,10 +5,12 @@ search radius r_s = re_max + skin, and every particle collects the indices of al
 within r_s: the k-th neighbour of i is ``nbr[nbr_base[i] + k * stride]`` for k < ``nbr_count[i]``
 (unsigned indices). The CPU stores compressed rows (stride 1: a count pass, a prefix sum, a fill
 pass); the GPU a fixed-width column-major table (base i, stride N), coalesced across threads.
-The skin (2 courant_max l0) covers
-the relative motion of two particles during the step, so that every operator of the step, at
-r^n or at r*, finds all its neighbours within its own radius in this one list; the time step
-checks the real displacement and rebuilds if it ever exceeds the skin.
+The skin covers the relative motion of two particles during the step, so that every operator of
+the step, at r^n or at r*, finds all its neighbours within its own radius in this one list: the
+cells are as wide as re_max + 2 courant_max l0 (the largest skin), and each step's list uses the
+skin its speed needs, 2.5 |V|max dt + 0.05 l0 (at least 0.1 l0, ``Parameters.skin_for``), which
+shortens the list by a third in a slow flow without changing any sum. The time step checks the
+real displacement and rebuilds at r* (with the largest skin) if it ever exceeds the skin.
 
 The per-particle functions are ``register_jitable``: the CPU backend calls them from ``prange``
 loops, the CUDA backend from ``cuda.jit`` kernels (one source, two devices).

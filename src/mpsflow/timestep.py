@@ -15,12 +15,14 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 
 from .config import Case
 from .geometry import Domain
 from .neighbours import CellGrid
 from .lattice import LatticeConstants, lattice_constants
-from .particles import ParticleSet
+from .particles import FLUID, ParticleSet
 
 STAGES = ("neighbours", "viscosity", "predict", "number_density", "ppe_assemble", "ppe_solve",
           "correct", "escape")
@@ -90,7 +92,15 @@ class Parameters:
 
     @property
     def search_radius(self) -> float:
+        """The largest neighbour-search radius: the cell width of the grid."""
         return max(self.re_n, self.re_lap) + self.skin
+
+    def skin_for(self, max_speed: float) -> float:
+        """The skin of this step's list, from the largest speed of the step before: 2.5 |V|max dt
+        + 0.05 l0 (the relative motion of two particles during the step, 2 |V*| dt, with room for
+        V* to grow by a quarter), at least 0.1 l0 and at most the cell grid's 2 C_max l0. A
+        particle that moves farther triggers the rebuild at r*."""
+        return min(self.skin, max(0.1 * self.l0, 2.5 * max_speed * self.dt + 0.05 * self.l0))
 
     @classmethod
     def from_case(cls, case: Case) -> "Parameters":
@@ -125,6 +135,7 @@ class Simulation:
     step_count: int = 0
     time: float = 0.0
     last: StepStats = field(default_factory=StepStats)
+    skin: float = 0.0  # the current neighbour list's skin (Parameters.skin_for)
     stage_seconds: dict = field(default_factory=lambda: {s: 0.0 for s in STAGES})
 
     def __post_init__(self):
@@ -158,15 +169,21 @@ class Simulation:
         """One cell list and padded neighbour list per step, at r^n; periodic reordering by cell."""
         p = self.params
         reorder = p.reorder_interval > 0 and self.step_count % p.reorder_interval == 0
-        self.backend.build_neighbours(self.state, reorder=reorder)
+        fresh = self.step_count > 0 and self.last.step == self.step_count  # else: start or resume
+        speed = self.last.max_speed if fresh else self._initial_speed()
+        self.skin = p.skin_for(speed)
+        self.backend.build_neighbours(self.state, reorder=reorder, radius=max(p.re_n, p.re_lap) + self.skin)
 
     def viscosity_and_gravity(self):
         self.backend.viscosity_and_gravity(self.state)
 
     def predict_positions(self, st: StepStats):
         moved = self.backend.predict_positions(self.state)
-        if 2.0 * moved > self.params.skin:  # a particle outran the neighbour list's skin
-            self.backend.build_neighbours(self.state, reorder=False, at_star=True)
+        if 2.0 * moved > self.skin:  # a particle outran the neighbour list's skin
+            p = self.params
+            self.skin = p.skin
+            self.backend.build_neighbours(self.state, reorder=False, at_star=True,
+                                          radius=max(p.re_n, p.re_lap) + self.skin)
             st.neighbour_rebuilds += 1
 
     def number_density_and_free_surface(self):
@@ -186,6 +203,12 @@ class Simulation:
         st.lost_particles = self.backend.remove_escaped_particles(self.state)
 
     # ------------------------------------------------------------------ helpers
+    def _initial_speed(self) -> float:
+        """Largest fluid speed of the particles the run starts from (host copy)."""
+        p = self.particles
+        fl = p.ptype == FLUID
+        return float(np.sqrt((p.vel[:, fl] ** 2).sum(axis=0)).max()) if fl.any() else 0.0
+
     def _timed(self, name, fn, *args):
         t0 = time.perf_counter()
         fn(*args)
