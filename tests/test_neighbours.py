@@ -62,18 +62,37 @@ def test_single_pass_with_last_counts_equals_two_passes(moved, previous):
         assert not np.array_equal(got[1], ref[1])
 
 
-def test_skin_from_the_last_speed_changes_nothing_but_the_list_length():
+def test_speed_sized_skin_and_list_reuse_change_only_rounding():
     """The list's skin follows the largest speed (Parameters.skin_for) instead of the fixed
-    2 C_max l0: the extra neighbours of the fixed skin lie beyond every operator's radius, so the
-    run is the same bit for bit, with a shorter list (2D dam break, 300 steps)."""
+    2 C_max l0, and a list is kept while no particle has moved half its skin (Verlet reuse). Against
+    a run that builds a full-skin list every step (2D dam break, 300 steps): the same flow to
+    rounding (positions within 1e-6 l0, pressure within 1e-5 of its maximum; measured 2e-8 and
+    6e-7, the PPE tolerance is 1e-7), lists reused in part of the steps, a shorter list."""
     sims = [make_simulation(load_case("cases/dambreak_2d.toml")) for _ in range(2)]
     fixed = sims[1].params
-    fixed.skin_for = lambda speed: fixed.skin
+    fixed.skin_for = lambda speed, floor=True: fixed.skin
+    sims[1].backend.drift_since_build = lambda state: np.inf  # never reuse
+    reused = 0
     for _ in range(300):
-        for sim in sims:
-            sim.step()
+        reused += sims[0].step().neighbour_list_reused
+        assert not sims[1].step().neighbour_list_reused
     a, b = (sim.fetch() for sim in sims)
-    assert np.array_equal(a.pos, b.pos) and np.array_equal(a.pressure, b.pressure)
+    oa, ob = np.argsort(a.id), np.argsort(b.id)
+    l0 = fixed.l0
+    assert np.abs(a.pos[:, oa] - b.pos[:, ob]).max() <= 1e-6 * l0
+    assert np.abs(a.pressure[oa] - b.pressure[ob]).max() <= 1e-5 * b.pressure.max()
+    assert 20 <= reused <= 280, reused
     assert sims[0].skin < 0.7 * fixed.skin
     assert sims[0].state.nbr_count.sum() < 0.95 * sims[1].state.nbr_count.sum()
     assert sims[0].last.max_speed > 0.5  # the front runs: the skin did follow a moving flow
+
+
+def test_list_is_rebuilt_when_a_particle_would_outrun_the_skin():
+    """A list is reused only while drift + this step's motion stays within half the skin."""
+    sim = make_simulation(load_case("cases/dambreak_2d.toml"))
+    for _ in range(5):
+        sim.step()
+    sim.backend.drift_since_build = lambda state: 0.5 * sim.skin  # as if a particle had moved half the skin
+    assert not sim.step().neighbour_list_reused
+    sim.backend.drift_since_build = lambda state: 0.0
+    assert sim.step().neighbour_list_reused

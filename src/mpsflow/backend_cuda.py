@@ -703,6 +703,9 @@ class CudaBackend:
                 break
             s.capacity = int(need * 1.25) + 4
             self._alloc_lists(s)
+        if getattr(s, "pos_build", None) is None or s.pos_build.shape != pos.shape:
+            s.pos_build = cuda.device_array_like(pos)
+        s.pos_build.copy_to_device(pos)  # the positions this list was built at
 
     def _reorder(self, s):
         order = s.sorted_idx
@@ -742,7 +745,11 @@ class CudaBackend:
                                   pm.restitution, s.vel_tmp)
             k_collision_move[nb_, TPB](s.pos_star, s.vel_star, s.vel_tmp, pm.dt)
             s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
-        return self._stats(s, s.pos_star, s.pos, s.vel_star)[1]
+        return self._stats(s, s.pos_star, s.pos_build, s.vel_star)[1]
+
+    def drift_since_build(self, s) -> float:
+        """Largest fluid displacement since the neighbour list was built."""
+        return self._stats(s, s.pos, s.pos_build, s.vel)[1]
 
     def number_density_and_free_surface(self, s, at_star=True):
         pm = s.params

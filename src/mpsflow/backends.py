@@ -67,6 +67,7 @@ class CpuState:
     cell: np.ndarray = None
     multigrid: object = None
     upper: object = None  # backend_cpu.UpperTriangle: the PPE matrix's upper half for CG's products
+    pos_build: np.ndarray = None  # positions the neighbour list was built at
 
 
 class CpuBackend:
@@ -102,6 +103,9 @@ class CpuBackend:
         (s.nbr, s.nbr_base, s.nbr_count, s.sorted_idx, s.cell_start,
          s.cell) = k.neighbour_list(pos, s.p.ptype, s.grid, radius or pm.search_radius, s.nbr,
                                     s.nbr_count)
+        if s.pos_build is None or s.pos_build.shape != pos.shape:
+            s.pos_build = np.empty_like(pos)
+        np.copyto(s.pos_build, pos)
         if s.col is None or s.col.shape[0] < s.nbr.shape[0]:
             size = int(s.nbr.shape[0] * 1.2) + 16
             s.col = np.zeros(size, dtype=np.uint32)
@@ -123,15 +127,20 @@ class CpuBackend:
                             pm.nu, pm.dt, gx, gy, gz, s.vel_star)
 
     def predict_positions(self, s: CpuState) -> float:
-        """r* = r + dt V*, then collisions; returns the largest displacement since r^n."""
+        """r* = r + dt V*, then collisions; returns the largest displacement since the
+        neighbour list was built."""
         pm = s.params
         k.move(s.p.pos, s.vel_star, s.p.ptype, pm.dt, s.pos_star)
         if pm.collision:
             k.collision(s.pos_star, s.vel_star, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.collision_dist,
                         pm.restitution, pm.dt, s.vel_tmp, s.pos_star)
             s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
-        _, moved, _ = k.fluid_stats(s.pos_star, s.p.pos, s.vel_star, s.p.ptype, s.bc)
+        _, moved, _ = k.fluid_stats(s.pos_star, s.pos_build, s.vel_star, s.p.ptype, s.bc)
         return float(moved)
+
+    def drift_since_build(self, s: CpuState) -> float:
+        """Largest fluid displacement since the neighbour list was built."""
+        return float(k.fluid_stats(s.p.pos, s.pos_build, s.p.vel, s.p.ptype, s.bc)[1])
 
     def number_density_and_free_surface(self, s: CpuState, at_star=True):
         pm = s.params

@@ -35,10 +35,12 @@ def measure(case_path, device, spacing=None, steps=20, warmup=5, precision="floa
         sim.step()
     for k in sim.stage_seconds:
         sim.stage_seconds[k] = 0.0
-    iters = []
+    iters, reused = [], 0
     t0 = time.perf_counter()
     for _ in range(steps):
-        iters.append(sim.step().ppe_iterations)
+        st = sim.step()
+        iters.append(st.ppe_iterations)
+        reused += st.neighbour_list_reused
     wall = time.perf_counter() - t0
     n = sim.particles.n
     from .run import cpu_model
@@ -53,6 +55,7 @@ def measure(case_path, device, spacing=None, steps=20, warmup=5, precision="floa
             "ppe_iterations_max": int(np.max(iters)), "counts": sim.particles.counts(),
             "us_per_particle_ppe_iteration": sim.stage_seconds["ppe_solve"] / max(sum(iters), 1) / n * 1e6,
             "stage_share": {k: v / total for k, v in sim.stage_seconds.items()} if (total := sum(sim.stage_seconds.values())) else {},
+            "neighbour_list_reused_share": reused / max(steps, 1), "max_speed_end": sim.last.max_speed,
             "sim_time_reached": sim.time}
 
 

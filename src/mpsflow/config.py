@@ -91,7 +91,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "courant_max": Key("float", 0.2, "largest Courant number abs(V) dt / l0 the neighbour list is built for", _positive),
         "courant_limit": Key("float", 0.5, "a step whose Courant number max abs(V) dt / l0 exceeds this stops the run as unstable", _positive),
         "speed_limit": Key("float", None, "a fluid speed above this [m/s] stops the run as unstable; default 4 sqrt(2 g H), H = highest fluid above the floor"),
-        "reorder_interval": Key("int", 20, "steps between reorderings of particles by cell (memory locality); 0: never", _non_negative),
+        "reorder_interval": Key("int", 20, "least number of steps between reorderings of particles by cell (memory locality; done when a neighbour list is built); 0: never", _non_negative),
     },
     "walls": {
         "wall_layers": Key("int", 1, "layers of wall particles (pressure solved) (SPEC §5)", _layers),

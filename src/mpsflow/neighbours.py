@@ -1,6 +1,6 @@
-"""Neighbour search: a cell-linked list by counting sort, then one padded neighbour list per step.
+"""Neighbour search: a cell-linked list by counting sort, then one padded neighbour list.
 
-Once per step, at the positions r^n, particles are binned into cubic cells of width w >= the
+At the positions r^n of a step, particles are binned into cubic cells of width w >= the
 search radius r_s = re_max + skin, and every particle collects the indices of all particles
 within r_s: the k-th neighbour of i is ``nbr[nbr_base[i] + k * stride]`` for k < ``nbr_count[i]``
 (unsigned indices). The CPU stores compressed rows (stride 1: a count pass, a prefix sum, a fill
@@ -10,7 +10,10 @@ the step, at r^n or at r*, finds all its neighbours within its own radius in thi
 cells are as wide as re_max + 2 courant_max l0 (the largest skin), and each step's list uses the
 skin its speed needs, 2.5 |V|max dt + 0.05 l0 (at least 0.1 l0, ``Parameters.skin_for``), which
 shortens the list by a third in a slow flow without changing any sum. The time step checks the
-real displacement and rebuilds at r* (with the largest skin) if it ever exceeds the skin.
+real displacement and rebuilds at r* (with the largest skin) if it ever exceeds the skin. A list
+is kept for the following steps while every particle's displacement since the build, plus the
+step's expected motion, stays within half the skin (``Simulation.build_neighbours``): in a slow
+flow one search serves several steps.
 
 The per-particle functions are ``register_jitable``: the CPU backend calls them from ``prange``
 loops, the CUDA backend from ``cuda.jit`` kernels (one source, two devices).

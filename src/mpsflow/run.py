@@ -191,6 +191,7 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
         host = sim.fetch()
         checkpoint.save(out, host, sim.backend.cell_order(sim.state), sim.step_count, sim.time, book(),
                         case.time["checkpoint_keep"])
+        sim.invalidate_neighbours()  # a run resumed from here starts with a fresh list: so does this one
 
     if restored is None:
         save_checkpoint()  # a last good state exists from the start

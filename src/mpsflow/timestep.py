@@ -22,7 +22,7 @@ from .config import Case
 from .geometry import Domain
 from .neighbours import CellGrid
 from .lattice import LatticeConstants, lattice_constants
-from .particles import FLUID, ParticleSet
+from .particles import FLUID, GHOST, ParticleSet
 
 STAGES = ("neighbours", "viscosity", "predict", "number_density", "ppe_assemble", "ppe_solve",
           "correct", "escape")
@@ -41,6 +41,7 @@ class StepStats:
     surface_particles: int = 0
     lost_particles: int = 0
     neighbour_rebuilds: int = 0
+    neighbour_list_reused: bool = False  # this step ran on an earlier step's list (Verlet reuse)
 
 
 @dataclass
@@ -95,12 +96,13 @@ class Parameters:
         """The largest neighbour-search radius: the cell width of the grid."""
         return max(self.re_n, self.re_lap) + self.skin
 
-    def skin_for(self, max_speed: float) -> float:
+    def skin_for(self, max_speed: float, floor: bool = True) -> float:
         """The skin of this step's list, from the largest speed of the step before: 2.5 |V|max dt
         + 0.05 l0 (the relative motion of two particles during the step, 2 |V*| dt, with room for
-        V* to grow by a quarter), at least 0.1 l0 and at most the cell grid's 2 C_max l0. A
-        particle that moves farther triggers the rebuild at r*."""
-        return min(self.skin, max(0.1 * self.l0, 2.5 * max_speed * self.dt + 0.05 * self.l0))
+        V* to grow by a quarter), at least 0.1 l0 (``floor``) and at most the cell grid's
+        2 C_max l0. A particle that moves farther triggers the rebuild at r*."""
+        need = 2.5 * max_speed * self.dt + 0.05 * self.l0
+        return min(self.skin, max(0.1 * self.l0, need) if floor else need)
 
     @classmethod
     def from_case(cls, case: Case) -> "Parameters":
@@ -135,7 +137,9 @@ class Simulation:
     step_count: int = 0
     time: float = 0.0
     last: StepStats = field(default_factory=StepStats)
-    skin: float = 0.0  # the current neighbour list's skin (Parameters.skin_for)
+    skin: float = 0.0  # the current neighbour list's skin (Parameters.skin_for); 0: no list yet
+    lost_at_build: int = 0  # lost particles when the list was built
+    reordered_at: int = 0  # step of the last reordering by cell
     stage_seconds: dict = field(default_factory=lambda: {s: 0.0 for s in STAGES})
 
     def __post_init__(self):
@@ -152,7 +156,7 @@ class Simulation:
     def step(self) -> StepStats:
         """Advance one time step dt; returns its statistics."""
         st = StepStats(step=self.step_count + 1, time=(self.step_count + 1) * self.params.dt)
-        self._timed("neighbours", self.build_neighbours)
+        self._timed("neighbours", self.build_neighbours, st)
         self._timed("viscosity", self.viscosity_and_gravity)
         self._timed("predict", self.predict_positions, st)
         self._timed("number_density", self.number_density_and_free_surface)
@@ -165,21 +169,39 @@ class Simulation:
         self.last = st
         return st
 
-    def build_neighbours(self):
-        """One cell list and padded neighbour list per step, at r^n; periodic reordering by cell."""
+    def build_neighbours(self, st: StepStats = None):
+        """One cell list and neighbour list at r^n, kept for later steps while it stays valid
+        (Verlet): every particle has moved less than half the skin since it was built, with this
+        step's motion included. Reordering by cell at the first build ``reorder_interval`` or more
+        steps after the last one."""
         p = self.params
-        reorder = p.reorder_interval > 0 and self.step_count % p.reorder_interval == 0
         fresh = self.step_count > 0 and self.last.step == self.step_count  # else: start or resume
         speed = self.last.max_speed if fresh else self._initial_speed()
+        if fresh and self.skin > 0.0 and self.last.lost_particles == self.lost_at_build:
+            drift = self.backend.drift_since_build(self.state)
+            if drift + 0.5 * p.skin_for(speed, floor=False) <= 0.5 * self.skin:
+                if st is not None:
+                    st.neighbour_list_reused = True
+                return
+        reorder = p.reorder_interval > 0 and (not fresh or self.step_count - self.reordered_at >= p.reorder_interval)
+        if reorder:
+            self.reordered_at = self.step_count
         self.skin = p.skin_for(speed)
+        self.lost_at_build = self.last.lost_particles if fresh else int((self.particles.ptype == GHOST).sum())
         self.backend.build_neighbours(self.state, reorder=reorder, radius=max(p.re_n, p.re_lap) + self.skin)
+
+    def invalidate_neighbours(self):
+        """The next step builds a fresh list and reorders (after a checkpoint, so that a resumed
+        run, which starts without a list, takes the same path bit for bit)."""
+        self.skin = 0.0
+        self.reordered_at = self.step_count - max(self.params.reorder_interval, 1)
 
     def viscosity_and_gravity(self):
         self.backend.viscosity_and_gravity(self.state)
 
     def predict_positions(self, st: StepStats):
         moved = self.backend.predict_positions(self.state)
-        if 2.0 * moved > self.skin:  # a particle outran the neighbour list's skin
+        if 2.0 * moved > self.skin:  # a particle outran the neighbour list's skin since its build
             p = self.params
             self.skin = p.skin
             self.backend.build_neighbours(self.state, reorder=False, at_star=True,
