@@ -179,8 +179,8 @@ def number_density_and_surface(pos, ptype, nbr, nbr_base, nbr_count, stride, re,
 def ppe_system(pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho, dt,
                re_lap, lap_coef, b, row_len, col, val, diag):
     for i in prange(ptype.shape[0]):
-        b[i] = op.ppe_source(i, pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho, dt)
-        cnt, d = op.ppe_row(i, pos, ptype, bc, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, col, val)
+        b[i], cnt, d = op.ppe_equation(i, pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0,
+                                        n0, gamma, rho, dt, re_lap, lap_coef, col, val)
         row_len[i] = cnt
         diag[i] = d
 

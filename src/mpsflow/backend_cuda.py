@@ -214,8 +214,8 @@ def k_ppe_system(pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, r
                  re_lap, lap_coef, b, row_len, col, val, diag):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
-        b[i] = op.ppe_source(i, pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho, dt)
-        cnt, d = op.ppe_row(i, pos, ptype, bc, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, col, val)
+        b[i], cnt, d = op.ppe_equation(i, pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0,
+                                        n0, gamma, rho, dt, re_lap, lap_coef, col, val)
         row_len[i] = cnt
         diag[i] = d
 

@@ -167,14 +167,18 @@ def boundary_condition(ptype_i, n, fx, fy, fz, n0, d_over_n0, low, high, alpha_f
 
 
 @register_jitable
-def ppe_source(i, pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho, dt):
-    """Right-hand side b_i of A P = b with A = -<lap> (SPEC eq. 13, mixed source):
+def ppe_equation(i, pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho,
+                 dt, re_lap, lap_coef, col, val):
+    """Row i of the PPE A P = b, A = -<lap>, in one pass over i's neighbours.
 
-    b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
-    <div V>_i = (D/n0) Σ (V_j - V_i)·(r_j - r_i) / |r_j - r_i|² W. Zero for non-inner particles.
-    """
+    Source (SPEC eq. 13, mixed): b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
+    <div V>_i = (D/n0) Σ (V_j - V_i)·(r_j - r_i) / |r_j - r_i|² W(re) over all neighbours.
+    Matrix (SPEC eq. 6): A_ii = c Σ_j W_ij(re_lap) over fluid and wall neighbours, A_ij = -c W_ij
+    for inner j (surface neighbours have P = 0 and drop out), c = 2D/(n0 λ), written at the
+    addresses of i's neighbour entries. Non-inner rows: b = 0 and the identity (count 0,
+    diagonal 1). Returns (b_i, off-diagonal count, A_ii)."""
     if bc[i] != INNER:
-        return 0.0
+        return 0.0, 0, 1.0
     xi = pos[0, i]
     yi = pos[1, i]
     zi = pos[2, i]
@@ -183,6 +187,8 @@ def ppe_source(i, pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, 
     wi = vel[2, i]
     div = 0.0
     base = nbr_base[i]
+    count = 0
+    diag = 0.0
     for k in range(nbr_count[i]):
         j = nbr[base + k * stride]
         if ptype[j] == GHOST:
@@ -191,47 +197,25 @@ def ppe_source(i, pos, vel, ptype, bc, ndens, nbr, nbr_base, nbr_count, stride, 
         ry = pos[1, j] - yi
         rz = pos[2, j] - zi
         r2 = rx * rx + ry * ry + rz * rz
-        w = weight(math.sqrt(r2), re)
+        r = math.sqrt(r2)
+        w = weight(r, re)
         if w > 0.0:
             div += ((vel[0, j] - ui) * rx + (vel[1, j] - vi) * ry + (vel[2, j] - wi) * rz) / r2 * w
-    div *= d_over_n0
-    return -(1.0 - gamma) * rho / dt * div + gamma * rho / (dt * dt) * (ndens[i] - n0) / n0
-
-
-@register_jitable
-def ppe_row(i, pos, ptype, bc, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, col, val):
-    """Row i of A = -<lap> (SPEC eq. 6) for an inner particle, written at the addresses of i's neighbour entries.
-
-    A_ii = c Σ_j W_ij over fluid and wall neighbours, A_ij = -c W_ij for inner j (surface
-    neighbours have P = 0 and drop out), c = 2D/(n0 λ). Returns (off-diagonal count, A_ii).
-    Non-inner rows are the identity (count 0, diagonal 1).
-    """
-    if bc[i] != INNER:
-        return 0, 1.0
-    xi = pos[0, i]
-    yi = pos[1, i]
-    zi = pos[2, i]
-    base = nbr_base[i]
-    count = 0
-    diag = 0.0
-    for k in range(nbr_count[i]):
-        j = nbr[base + k * stride]
         if bc[j] == EXCLUDED:
             continue
-        rx = pos[0, j] - xi
-        ry = pos[1, j] - yi
-        rz = pos[2, j] - zi
-        w = weight(math.sqrt(rx * rx + ry * ry + rz * rz), re_lap)
-        if w > 0.0:
-            a = lap_coef * w
+        wl = w if re_lap == re else weight(r, re_lap)
+        if wl > 0.0:
+            a = lap_coef * wl
             diag += a
             if bc[j] == INNER:
                 col[base + count * stride] = j
                 val[base + count * stride] = -a
                 count += 1
+    div *= d_over_n0
+    b = -(1.0 - gamma) * rho / dt * div + gamma * rho / (dt * dt) * (ndens[i] - n0) / n0
     if diag == 0.0:
-        return 0, 1.0
-    return count, diag
+        return b, 0, 1.0
+    return b, count, diag
 
 
 @register_jitable
