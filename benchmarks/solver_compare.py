@@ -1,9 +1,11 @@
-"""Which PPE solver? Jacobi-PCG (the default) against plain CG and two stronger preconditioners.
+"""Which PPE solver? The default (multigrid CG) against Jacobi-PCG, plain CG and two other preconditioners.
 
 Takes the PPE system of a running case (after ``--steps`` steps, so the particles are disordered
 and the warm start is the previous step's pressure), and solves it to the case's tolerance with:
 
-* ``mg_cg``       — mpsflow's default: CG with the cell-multigrid V-cycle (all cores; setup timed);
+* ``mg_cg``       — mpsflow's default: CG with the cell multigrid, additive particle level, the
+                    products from the upper triangle (all cores; setup timed);
+* ``mg_vcycle_cg`` — the same with the multiplicative V-cycle on the particle level;
 * ``jacobi_cg``   — mpsflow's own Numba PCG (all cores), warm start;
 * ``cg``          — the same without preconditioner;
 * ``amg_cg``      — CG preconditioned by a smoothed-aggregation AMG V-cycle (pyamg; setup timed);
@@ -161,15 +163,20 @@ def main():
     from mpsflow.pressure import solve_pcg_preconditioned
 
     work4 = tuple(np.empty(n) for _ in range(4))
-    mg = CellMultigrid(s.grid.shape, k.MgKernels)
-    mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)  # compile
-    solve_pcg_preconditioned(k.PcgKernels, matrix, b, warm.copy(), tol, 2, mg.apply, work4)
-    x = warm.copy()
-    t0 = time.perf_counter()
-    mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)
-    t1 = time.perf_counter()
-    it, _ = solve_pcg_preconditioned(k.PcgKernels, matrix, b, x, tol, 20000, mg.apply, work4)
-    record("mg_cg", t1 - t0, time.perf_counter() - t1, it, x)
+    upper = k.UpperTriangle()
+    for name, level in (("mg_cg", "additive"), ("mg_vcycle_cg", "v_cycle")):
+        mg = CellMultigrid(s.grid.shape, k.MgKernels, level)
+        mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)  # compile
+        upper.build(matrix, n)
+        kernels = k.SymmetricPcgKernels(upper)  # as backends.CpuBackend.solve_pressure
+        solve_pcg_preconditioned(kernels, matrix, b, warm.copy(), tol, 2, mg.apply, work4)
+        x = warm.copy()
+        t0 = time.perf_counter()
+        upper.build(matrix, n)
+        mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)
+        t1 = time.perf_counter()
+        it, _ = solve_pcg_preconditioned(kernels, matrix, b, x, tol, 20000, mg.apply, work4)
+        record(name, t1 - t0, time.perf_counter() - t1, it, x)
     try:
         import pyamg
 
