@@ -77,10 +77,11 @@ def neighbour_list(pos, ptype, grid, radius, buffer=None, previous_count=None):
     r2 = radius * radius
     nbr_count = np.zeros(n, dtype=np.uint32)
     if previous_count is not None and previous_count.shape[0] == n:
-        nbr, nbr_base = _rows(row_capacity(previous_count), buffer)
+        capacity = row_capacity(previous_count)
+        nbr, nbr_base = _rows(capacity, buffer)
         _fill_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_base,
-                         _capacity_of(nbr_base, nbr.shape[0]), nbr, nbr_count)
-        if not _overflowed(nbr_base, nbr.shape[0], nbr_count):
+                         capacity, nbr, nbr_count)
+        if not _overflowed(capacity, nbr_count):
             return nbr, nbr_base, nbr_count, sorted_idx, cell_start, cell
     else:
         _count_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr_count)
@@ -114,22 +115,11 @@ def _rows(lengths, buffer):
 
 
 @njit(parallel=True, cache=True)
-def _capacity_of(base, size):
-    """Row i's room: up to the next row's start (the last row: up to ``size``)."""
-    n = base.shape[0]
-    cap = np.empty(n, dtype=np.uint32)
-    for i in prange(n):
-        cap[i] = (base[i + 1] if i + 1 < n else size) - base[i]
-    return cap
-
-
-@njit(parallel=True, cache=True)
-def _overflowed(base, size, count):
-    n = base.shape[0]
+def _overflowed(capacity, count):
+    """True when some row found more neighbours than its capacity."""
     bad = 0
-    for i in prange(n):
-        room = (base[i + 1] if i + 1 < n else size) - base[i]
-        if count[i] > room:
+    for i in prange(count.shape[0]):
+        if count[i] > capacity[i]:
             bad += 1
     return bad > 0
 

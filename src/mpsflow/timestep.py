@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-
 from .config import Case
 from .geometry import Domain
 from .neighbours import CellGrid
@@ -94,7 +93,11 @@ class Parameters:
     @property
     def search_radius(self) -> float:
         """The largest neighbour-search radius: the cell width of the grid."""
-        return max(self.re_n, self.re_lap) + self.skin
+        return self.list_radius(self.skin)
+
+    def list_radius(self, skin: float) -> float:
+        """Radius of a neighbour list with this skin: the largest operator radius + skin."""
+        return max(self.re_n, self.re_lap) + skin
 
     def skin_for(self, max_speed: float, floor: bool = True) -> float:
         """The skin of this step's list, from the largest speed of the step before: 2.5 |V|max dt
@@ -188,7 +191,7 @@ class Simulation:
             self.reordered_at = self.step_count
         self.skin = p.skin_for(speed)
         self.lost_at_build = self.last.lost_particles if fresh else int((self.particles.ptype == GHOST).sum())
-        self.backend.build_neighbours(self.state, reorder=reorder, radius=max(p.re_n, p.re_lap) + self.skin)
+        self.backend.build_neighbours(self.state, reorder=reorder, radius=p.list_radius(self.skin))
 
     def invalidate_neighbours(self):
         """The next step builds a fresh list and reorders (after a checkpoint, so that a resumed
@@ -204,8 +207,7 @@ class Simulation:
         if 2.0 * moved > self.skin:  # a particle outran the neighbour list's skin since its build
             p = self.params
             self.skin = p.skin
-            self.backend.build_neighbours(self.state, reorder=False, at_star=True,
-                                          radius=max(p.re_n, p.re_lap) + self.skin)
+            self.backend.build_neighbours(self.state, reorder=False, at_star=True, radius=p.list_radius(self.skin))
             st.neighbour_rebuilds += 1
 
     def number_density_and_free_surface(self):
