@@ -233,8 +233,9 @@ def test_float32_matrix_storage_changes_the_pressure_by_rounding_only():
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_upper_triangle_product_equals_the_full_rows(dim):
-    """The CPU's CG products use the strict upper triangle (backend_cpu.UpperTriangle): q = A p
-    and p·q as from the full rows to rounding, the same for any thread count."""
+    """The CPU's CG products use the strict upper triangle (backend_cpu.UpperTriangle, two phases of
+    alternate row chunks): q = A p and p·q as from the full rows to rounding, the same for any
+    thread count; the initial residual likewise."""
     from numba import get_num_threads, set_num_threads
 
     case = (load_case("cases/dambreak_3d.toml", spacing=0.03) if dim == 3 else
@@ -259,3 +260,12 @@ def test_upper_triangle_product_equals_the_full_rows(dim):
     finally:
         set_num_threads(threads)
     assert np.array_equal(q_one, q_sym)
+    # the initial residual r = b - A x (and p = r / diag) from the upper triangle, too
+    x, b = p, np.random.default_rng(4).standard_normal(n)
+    out_full = [np.zeros(n), np.zeros(n)]
+    out_sym = [np.zeros(n), np.zeros(n)]
+    sums_full = k.PcgKernels.residual(*matrix, x, b, *out_full, True)
+    sums_sym = k.SymmetricPcgKernels(upper).residual(*matrix, x, b, *out_sym, True)
+    for a, c in zip(out_sym, out_full):
+        np.testing.assert_allclose(a, c, rtol=0, atol=1e-12 * np.abs(c).max())
+    np.testing.assert_allclose(sums_sym, sums_full, rtol=1e-12)

@@ -309,13 +309,15 @@ def _direction_z(p, z, beta):
 # ---------------------------------------------------------------- symmetric matrix products
 # The PPE matrix is symmetric and the CG loop is bound by the memory traffic of its product with
 # the search direction, so the CPU stores the strict upper triangle once more (half the entries)
-# and forms q = A p from it: row i adds a_ij p_j to q_i and a_ij p_i to q_j. The scatter to q_j
-# goes to a private buffer of each of SYM_CHUNKS fixed chunks of rows (so the sums, in a fixed
-# order, are the same for any thread count); j - i <= W (the matrix's bandwidth, small because
-# particles are ordered by cell), so a chunk's buffer spans its rows plus W, and q_i sums the own
-# chunk's buffer and those of the earlier chunks that reach i. Measured on the 3D dam-break PPE
-# (6.9 M entries, 2 threads): 3.7 ms instead of 8-9.7 ms per product (docs/performance.md).
-SYM_CHUNKS = 16
+# and forms q = A p from it: row i adds a_ij p_j to q_i and a_ij p_i to q_j. j - i <= W (the
+# matrix's bandwidth, small because particles are ordered by cell), so with the rows cut into
+# chunks of at least W rows, row chunk t scatters only into chunks t and t + 1: the even chunks run
+# in parallel, then the odd ones, each writing straight into q (no private buffers). The chunk count
+# depends on n and W only (a multiple of 4, so each phase splits evenly over 2 threads), so the sums
+# are the same for any thread count. Measured on the 3D dam-break PPE (3.46 M upper entries,
+# 2 threads): 2.7 ms per product against 3.5 ms with private buffers per chunk and 8-9.7 ms from the
+# full rows (docs/performance.md).
+MAX_SYM_CHUNKS = 64
 
 
 @njit(parallel=True, cache=True)
@@ -351,14 +353,23 @@ def _fill_upper(row_base, row_len, col, val, start, col_u, val_u):
     return wmax.max()
 
 
+def sym_chunks(n, width):
+    """Row chunks of the two-phase product: a multiple of 4 (at most MAX_SYM_CHUNKS) whose chunks
+    are at least ``width`` rows, else 2 (n >= 2 width), else 0 (use the full rows)."""
+    w = max(int(width), 1)
+    c = min(MAX_SYM_CHUNKS, 4 * (n // (4 * w)))
+    return c if c >= 4 else (2 if n >= 2 * w else 0)
+
+
 class UpperTriangle:
     """The strict upper triangle of one step's PPE matrix (compressed rows), buffers kept between
-    steps; :meth:`build` returns False when the bandwidth is too large for the chunk buffers (then
-    the full rows are used)."""
+    steps; :meth:`build` returns False when the bandwidth is too large for the two-phase product
+    (then the full rows are used)."""
 
     def __init__(self):
-        self.start = self.col = self.val = self.loc = None
+        self.start = self.col = self.val = None
         self.width = 0
+        self.chunks = 0
 
     def build(self, matrix, n):
         row_base, row_len, _stride, col, val, _diag = matrix
@@ -372,50 +383,71 @@ class UpperTriangle:
             self.val = np.empty(self.col.shape[0], dtype=val.dtype)
         self.start = start
         self.width = int(_fill_upper(row_base, row_len, col, val, start, self.col, self.val))
-        chunk = (n + SYM_CHUNKS - 1) // SYM_CHUNKS
-        if self.width > 4 * max(chunk, 1):
-            return False
-        size = SYM_CHUNKS * (chunk + self.width)
-        if self.loc is None or self.loc.shape[0] < size:
-            self.loc = np.empty(size)
-        return True
+        self.chunks = sym_chunks(n, self.width)
+        return self.chunks > 0
+
+
+@njit(cache=True)
+def _sym_rows(a0, a1, start, col_u, val_u, p, q):
+    """Rows a0..a1-1 of q = A p from the upper triangle: q_i += sum_j a_ij p_j, q_j += a_ij p_i."""
+    for i in range(a0, a1):
+        pi = p[i]
+        s = 0.0
+        for e in range(start[i], start[i + 1]):
+            j = col_u[e]
+            v = val_u[e]
+            s += v * p[j]
+            q[j] += v * pi
+        q[i] += s
 
 
 @njit(parallel=True, cache=True)
-def _sym_matvec_dot(start, col_u, val_u, width, loc, diag, p, q):
-    """q = A p from the diagonal and the strict upper triangle; returns p·q (blocked)."""
+def _sym_matvec_dot(start, col_u, val_u, nchunks, diag, p, q):
+    """q = A p from the diagonal and the strict upper triangle in two phases of alternate row
+    chunks (each >= the bandwidth); returns p·q (summed per odd chunk, in a fixed order)."""
     n = p.shape[0]
-    chunk = (n + SYM_CHUNKS - 1) // SYM_CHUNKS
-    span = chunk + width
-    for t in prange(SYM_CHUNKS):
-        a0 = t * chunk
-        a1 = min(n, a0 + chunk)
-        off = t * span - a0
-        for m in range(t * span, (t + 1) * span):
-            loc[m] = 0.0
-        for i in range(a0, a1):
-            pi = p[i]
-            s = 0.0
-            for e in range(start[i], start[i + 1]):
-                j = col_u[e]
-                v = val_u[e]
-                s += v * p[j]
-                loc[off + j] += v * pi
-            loc[off + i] += s
-    part = np.zeros(NBLOCKS)
+    chunk = (n + nchunks - 1) // nchunks
+    half = nchunks // 2
+    for u in prange(half):  # even chunks; each first sets q = D p on its rows and the next chunk's
+        a0 = 2 * u * chunk
+        for i in range(a0, min(n, a0 + 2 * chunk)):
+            q[i] = diag[i] * p[i]
+        _sym_rows(a0, min(n, a0 + chunk), start, col_u, val_u, p, q)
+    part = np.zeros(half)
+    for u in prange(half):  # odd chunks; then q is final on this chunk and the next (even) one
+        a0 = (2 * u + 1) * chunk
+        _sym_rows(min(n, a0), min(n, a0 + chunk), start, col_u, val_u, p, q)
+        acc = 0.0
+        for i in range(0 if u == 0 else a0, min(n, a0 + 2 * chunk)):
+            acc += p[i] * q[i]
+        part[u] = acc
+    return part.sum()
+
+
+@njit(parallel=True, cache=True)
+def _residual_from_product(b, r, p, diag, precondition):
+    """r = b - r (r holding A x), p = M^-1 r; returns (b·b, r·r, r·p)."""
+    n = b.shape[0]
+    bb = np.zeros(NBLOCKS)
+    rr = np.zeros(NBLOCKS)
+    rz = np.zeros(NBLOCKS)
     size = (n + NBLOCKS - 1) // NBLOCKS
     for blk in prange(NBLOCKS):
-        acc = 0.0
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
         for i in range(blk * size, min(n, (blk + 1) * size)):
-            t = i // chunk
-            qi = diag[i] * p[i]
-            while t >= 0 and i < t * chunk + span:
-                qi += loc[t * span + i - t * chunk]
-                t -= 1
-            q[i] = qi
-            acc += p[i] * qi
-        part[blk] = acc
-    return part.sum()
+            ri = b[i] - r[i]
+            r[i] = ri
+            zi = ri / diag[i] if precondition else ri
+            p[i] = zi
+            s0 += b[i] * b[i]
+            s1 += ri * ri
+            s2 += ri * zi
+        bb[blk] = s0
+        rr[blk] = s1
+        rz[blk] = s2
+    return bb.sum(), rr.sum(), rz.sum()
 
 
 class PcgKernels:
@@ -434,15 +466,19 @@ class PcgKernels:
 
 
 class SymmetricPcgKernels(PcgKernels):
-    """PcgKernels whose matrix products in the CG loop use the upper triangle ``upper`` of the
-    same matrix (:class:`UpperTriangle`); the initial residual uses the full rows."""
+    """PcgKernels whose matrix products (the initial residual's and CG's) use the upper triangle
+    ``upper`` of the same matrix (:class:`UpperTriangle`)."""
 
     def __init__(self, upper):
         self.upper = upper
 
     def matvec_dot(self, row_base, row_len, stride, col, val, diag, p, q):
         u = self.upper
-        return _sym_matvec_dot(u.start, u.col, u.val, u.width, u.loc, diag, p, q)
+        return _sym_matvec_dot(u.start, u.col, u.val, u.chunks, diag, p, q)
+
+    def residual(self, row_base, row_len, stride, col, val, diag, x, b, r, p, precondition):
+        self.matvec_dot(row_base, row_len, stride, col, val, diag, x, r)
+        return _residual_from_product(b, r, p, diag, precondition)
 
 
 @njit(parallel=True, cache=True)
@@ -490,10 +526,9 @@ def _mg_restrict_coarsen(rf, activef, nxf, nyf, nzf, rc, act, nxc, nyc):
 
 
 @njit(parallel=True, cache=True)
-def _mg_prolong_coarsen(ec, nxc, nyc, xf, act, nxf, nyf):
+def _mg_prolong_coarsen(ec, act, nxc, nyc, xf, activef, nxf, nyf, nzf):
     for a in prange(act.shape[0]):
-        f = act[a]
-        xf[f] += ec[mg.parent_cell(f, nxf, nyf, nxc, nyc)]
+        mg.prolong_coarse_cell(act[a], ec, xf, activef, nxf, nyf, nzf, nxc, nyc)
 
 
 @njit(parallel=True, cache=True)
@@ -521,6 +556,23 @@ def _mg_stencil_correct(A, r, x, act, omega):
 def _mg_particle_smooth_first(b, diag, bc, x, omega):
     for i in prange(b.shape[0]):
         x[i] = omega * b[i] / diag[i] if bc[i] == op.INNER else 0.0
+
+
+@njit(parallel=True, cache=True)
+def _mg_particle_combine(r, diag, bc, cell, ec, omega, z):
+    """z = omega r / diag + ec[cell] on the inner particles (0 elsewhere); returns r·z (blocked
+    as :func:`_dot`)."""
+    n = r.shape[0]
+    part = np.zeros(NBLOCKS)
+    size = (n + NBLOCKS - 1) // NBLOCKS
+    for blk in prange(NBLOCKS):
+        s = 0.0
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            zi = omega * r[i] / diag[i] + ec[cell[i]] if bc[i] == op.INNER else 0.0
+            z[i] = zi
+            s += r[i] * zi
+        part[blk] = s
+    return part.sum()
 
 
 @njit(parallel=True, cache=True)
@@ -582,7 +634,7 @@ class MgKernels:
 
     @staticmethod
     def prolong_coarsen(C, F):
-        _mg_prolong_coarsen(C.x, C.shape[0], C.shape[1], F.x, F.act, F.shape[0], F.shape[1])
+        _mg_prolong_coarsen(C.x, C.act, C.shape[0], C.shape[1], F.x, F.active, *F.shape)
 
     @staticmethod
     def stencil_smooth_first(L, omega):
@@ -603,6 +655,10 @@ class MgKernels:
     @staticmethod
     def particle_smooth_first(r, matrix, bc, z, omega):
         _mg_particle_smooth_first(r, matrix[5], bc, z, omega)
+
+    @staticmethod
+    def particle_combine(r, matrix, bc, cell, L, z, omega):
+        return _mg_particle_combine(r, matrix[5], bc, cell, L.x, omega, z)
 
     @staticmethod
     def particle_residual(matrix, b, x, r):

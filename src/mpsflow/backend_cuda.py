@@ -448,11 +448,10 @@ def k_mg_restrict_coarsen(rf, activef, nxf, nyf, nzf, rc, act, nxc, nyc):
 
 
 @cuda.jit
-def k_mg_prolong_coarsen(ec, nxc, nyc, xf, act, nxf, nyf):
+def k_mg_prolong_coarsen(ec, act, nxc, nyc, xf, activef, nxf, nyf, nzf):
     a = cuda.grid(1)
     if a < act.shape[0]:
-        f = act[a]
-        xf[f] += ec[mg.parent_cell(f, nxf, nyf, nxc, nyc)]
+        mg.prolong_coarse_cell(act[a], ec, xf, activef, nxf, nyf, nzf, nxc, nyc)
 
 
 @cuda.jit
@@ -494,6 +493,17 @@ def k_mg_particle_smooth_first(b, diag, bc, x, omega):
     i = cuda.grid(1)
     if i < b.shape[0]:
         x[i] = omega * b[i] / diag[i] if bc[i] == op.INNER else 0.0
+
+
+@cuda.jit
+def k_mg_particle_combine(r, diag, bc, cell, ec, omega, z, sums):
+    i = cuda.grid(1)
+    s = 0.0
+    if i < r.shape[0]:
+        zi = omega * r[i] / diag[i] + ec[cell[i]] if bc[i] == op.INNER else 0.0
+        z[i] = zi
+        s = r[i] * zi
+    _block_sum(s, sums, 0)
 
 
 @cuda.jit
@@ -564,9 +574,8 @@ class CudaMgKernels:
 
     @staticmethod
     def prolong_coarsen(C, F):
-        if F.n_act:
-            k_mg_prolong_coarsen[_blocks(F.n_act), TPB](C.x, C.shape[0], C.shape[1], F.x, F.act, F.shape[0],
-                                                        F.shape[1])
+        if C.n_act:
+            k_mg_prolong_coarsen[_blocks(C.n_act), TPB](C.x, C.act, C.shape[0], C.shape[1], F.x, F.active, *F.shape)
 
     @staticmethod
     def stencil_smooth_first(L, omega):
@@ -591,6 +600,14 @@ class CudaMgKernels:
     @staticmethod
     def particle_smooth_first(r, matrix, bc, z, omega):
         k_mg_particle_smooth_first[_blocks(r.shape[0]), TPB](r, matrix[5], bc, z, omega)
+
+    @staticmethod
+    def particle_combine(r, matrix, bc, cell, L, z, omega):
+        if L.sums is None:
+            L.sums = cuda.device_array(1, dtype=np.float64)
+        L.sums.copy_to_device(np.zeros(1))
+        k_mg_particle_combine[_blocks(r.shape[0]), TPB](r, matrix[5], bc, cell, L.x, omega, z, L.sums)
+        return float(L.sums.copy_to_host()[0])
 
     @staticmethod
     def particle_residual(matrix, b, x, r):

@@ -8,8 +8,9 @@ in adjacent cells, so the coarse matrix is a 27-point stencil on the cell grid. 
 merge 2 x 2 x 2 cells and stay 27-point stencils. The smallest level is solved exactly (dense
 inverse of its active cells, computed once per step).
 
-On the stencil levels one V-cycle (damped Jacobi, one sweep before and one after the coarse
-correction; the sweep before starts from zero). On the particle level either the same
+On the stencil levels one cycle (damped Jacobi, one sweep before and one after the coarse
+correction; the sweep before starts from zero; two coarse corrections on the first stencil level,
+``CORRECTIONS``). On the particle level either the same
 ('v_cycle') or, the default, 'additive': M = ω D^-1 + P M_c P^T, the Jacobi term and the coarse
 correction of the same vector, which needs no product with the particle matrix. Either way M is a
 fixed symmetric positive operator, so CG with M converges like CG. The setup is one pass over the
@@ -47,6 +48,12 @@ OMEGA = 0.9
 # at ω = 0.5 / 0.7 / 0.9 / 1.1 / 1.4 / 1.8; fastest solve at 0.7.
 OMEGA_ADDITIVE = 0.7
 COARSEST = 100  # active cells at or below which a level is solved exactly (dense inverse)
+# Coarse corrections per cycle on each stencil level, finest first (beyond the tuple: 1). Two on the
+# first stencil level (a W-cycle there, V below): the same 8x8x8-particle-cell coarse problem is
+# solved more accurately for the price of a few cheap stencil products. Measured on the 3D dam
+# break (323,520 particles, three PPEs from step 21, additive particle level): 34 -> 29 CG
+# iterations, solve 4 % faster; two on every level: 28 (docs/performance.md).
+CORRECTIONS = (2,)
 
 
 @register_jitable
@@ -155,31 +162,55 @@ def restrict_particle_cell(c, cell_start, sorted_idx, bc, r):
 
 @register_jitable
 def restrict_coarse_cell(c, rf, activef, nxf, nyf, nzf, nxc, nyc):
-    """Restriction between stencil levels: the sum of rf over the active children of c."""
+    """Restriction between stencil levels: the sum of rf over the active children of c (in the
+    order of :func:`child_cell`; one decoding of c, none per child)."""
+    kx, ky, kz = cell_xyz(c, nxc, nyc)
     s = 0.0
-    for e in range(8):
-        f = child_cell(c, e, nxf, nyf, nzf, nxc, nyc)
-        if f >= 0 and activef[f]:
-            s += rf[f]
+    for ez in range(2):
+        iz = 2 * kz + ez
+        for ey in range(2):
+            iy = 2 * ky + ey
+            for ex in range(2):
+                ix = 2 * kx + ex
+                if ix < nxf and iy < nyf and iz < nzf:
+                    f = (iz * nyf + iy) * nxf + ix
+                    if activef[f]:
+                        s += rf[f]
     return s
 
 
 @register_jitable
-def parent_cell(f, nxf, nyf, nxc, nyc):
-    """The cell of the next coarser level that contains cell f (prolongation is piecewise constant)."""
-    ix, iy, iz = cell_xyz(f, nxf, nyf)
-    return ((iz // 2) * nyc + iy // 2) * nxc + ix // 2
+def prolong_coarse_cell(c, ec, xf, activef, nxf, nyf, nzf, nxc, nyc):
+    """Prolongation between stencil levels (piecewise constant): add ec[c] to every active child
+    of coarse cell c (each fine cell has one parent, so coarse cells can run in parallel)."""
+    kx, ky, kz = cell_xyz(c, nxc, nyc)
+    e = ec[c]
+    for ez in range(2):
+        iz = 2 * kz + ez
+        for ey in range(2):
+            iy = 2 * ky + ey
+            for ex in range(2):
+                ix = 2 * kx + ex
+                if ix < nxf and iy < nyf and iz < nzf:
+                    f = (iz * nyf + iy) * nxf + ix
+                    if activef[f]:
+                        xf[f] += e
 
 
 @register_jitable
 def stencil_row(A, x, c, nx, ny):
-    """(A x)_c on a stencil level."""
-    cx, cy, cz = cell_xyz(c, nx, ny)
+    """(A x)_c on a stencil level. The neighbour cells' linear indices are c plus a fixed offset
+    per slot (no division per entry); slots beyond the grid's edge hold 0 and are not read."""
     s = 0.0
-    for k in range(27):
-        a = A[c, k]
-        if a != 0.0:
-            s += a * x[slot_cell(cx, cy, cz, k, nx, ny)]
+    k = 0
+    for dz in range(-1, 2):
+        for dy in range(-1, 2):
+            base = c + (dz * ny + dy) * nx
+            for dx in range(-1, 2):
+                a = A[c, k]
+                if a != 0.0:
+                    s += a * x[base + dx]
+                k += 1
     return s
 
 
@@ -261,6 +292,7 @@ class Level:
     r: object
     act: object = None  # indices of the active cells (device array on CUDA)
     n_act: int = 0
+    sums: object = None  # level 0 on CUDA: the device buffer of the fused dot product
     code: object = None  # level 0 only: cell_code of every particle's cell
 
 
@@ -315,27 +347,28 @@ class CellMultigrid:
             return
         C = self.levels[lv + 1]
         o.stencil_smooth_first(L, OMEGA)
-        o.stencil_residual(L)
-        o.restrict_coarsen(L, C)
-        self._cycle(lv + 1)
-        o.prolong_coarsen(C, L)
+        for _ in range(CORRECTIONS[lv] if lv < len(CORRECTIONS) else 1):
+            o.stencil_residual(L)
+            o.restrict_coarsen(L, C)
+            self._cycle(lv + 1)
+            o.prolong_coarsen(C, L)
         o.stencil_residual(L)
         o.stencil_correct(L, OMEGA)
 
     def apply(self, r, z):
-        """z = M r for a particle vector r (zero off the inner particles).
+        """z = M r for a particle vector r (zero off the inner particles); returns r·z where the
+        last loop computes it anyway ('additive'), else None.
 
         'additive': z = ω D^-1 r + P M_c P^T r — the Jacobi term and the coarse correction of r,
-        added (no particle-matrix product); 'v_cycle': the multiplicative V-cycle, pre-smoothing,
-        coarse correction of the residual, post-smoothing (two particle-matrix products)."""
+        added in one loop with the dot product (no particle-matrix product); 'v_cycle': the
+        multiplicative V-cycle, pre-smoothing, coarse correction of the residual, post-smoothing
+        (two particle-matrix products)."""
         o = self.ops
         if self.particle_level == "additive":
             L0 = self.levels[0]
-            o.particle_smooth_first(r, self.matrix, self.bc, z, OMEGA_ADDITIVE)
             o.restrict_particles(self.cell_start, self.sorted_idx, self.bc, r, L0)
             self._cycle(0)
-            o.prolong_particles(self.cell, self.bc, L0, z)
-            return
+            return o.particle_combine(r, self.matrix, self.bc, self.cell, L0, z, OMEGA_ADDITIVE)
         if self.fine_r is None or self.fine_r.shape[0] != r.shape[0]:
             self.fine_r = o.zeros(r.shape[0], r.dtype)
         t, L0 = self.fine_r, self.levels[0]
@@ -346,3 +379,4 @@ class CellMultigrid:
         o.prolong_particles(self.cell, self.bc, L0, z)
         o.particle_residual(self.matrix, r, z, t)
         o.particle_correct(self.matrix, self.bc, t, z, OMEGA)
+        return None

@@ -46,9 +46,16 @@ def solve_pcg(kernels, matrix, b, x, tol, max_iter, precondition, work):
     return it, math.sqrt(rr / bb)
 
 
+def _apply(apply_m, kernels, r, z):
+    """z = M r; returns r·z (from ``apply_m`` when its last loop formed it, else one more loop)."""
+    rz = apply_m(r, z)
+    return kernels.dot(r, z) if rz is None else rz
+
+
 def solve_pcg_preconditioned(kernels, matrix, b, x, tol, max_iter, apply_m, work):
-    """PCG with a general symmetric positive preconditioner ``apply_m(r, z)`` (z = M r), e.g. the
-    cell multigrid V-cycle of :mod:`mpsflow.multigrid`; ``work`` = four vectors r, p, q, z.
+    """PCG with a general symmetric positive preconditioner ``apply_m(r, z)`` (z = M r; it may
+    return r·z, else None), e.g. the cell multigrid of :mod:`mpsflow.multigrid`; ``work`` = four
+    vectors r, p, q, z.
     Same stopping rule as :func:`solve_pcg`. Returns (iterations, relative residual)."""
     row_base, row_len, stride, col, val, diag = matrix
     r, p, q, z = work
@@ -57,8 +64,7 @@ def solve_pcg_preconditioned(kernels, matrix, b, x, tol, max_iter, apply_m, work
         kernels.zero(x)
         return 0, 0.0
     stop = tol * tol * bb
-    apply_m(r, z)
-    rz = kernels.dot(r, z)
+    rz = _apply(apply_m, kernels, r, z)
     kernels.direction_z(p, z, 0.0)
     it = 0
     while rr > stop and it < max_iter:
@@ -67,8 +73,7 @@ def solve_pcg_preconditioned(kernels, matrix, b, x, tol, max_iter, apply_m, work
             break
         alpha = rz / pq
         rr, _ = kernels.update(x, r, p, q, diag, alpha, False)
-        apply_m(r, z)
-        rz_new = kernels.dot(r, z)
+        rz_new = _apply(apply_m, kernels, r, z)
         kernels.direction_z(p, z, rz_new / rz)
         rz = rz_new
         it += 1
