@@ -32,19 +32,26 @@ def state_3d():
     return _ppe_state(load_case("cases/dambreak_3d.toml", spacing=0.02), 10)
 
 
-def _hierarchy(sim, particle_level="additive"):
+def _hierarchy(sim, particle_level="additive", from_upper=False):
     s = sim.state
     mg = CellMultigrid(s.grid.shape, k.MgKernels, particle_level)
-    mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag))
+    matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
+    upper = None
+    if from_upper:
+        upper = k.UpperTriangle()
+        assert upper.build(matrix, s.p.n)
+    mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix, upper)
     return mg
 
 
+@pytest.mark.parametrize("from_upper", [False, True])
 @pytest.mark.parametrize("which", ["state_2d", "state_3d"])
-def test_coarse_matrix_is_the_galerkin_product(which, request):
-    """Level 1 = P^T A P with P the piecewise-constant prolongation onto the neighbour cells."""
+def test_coarse_matrix_is_the_galerkin_product(which, from_upper, request):
+    """Level 1 = P^T A P with P the piecewise-constant prolongation onto the neighbour cells, summed
+    from the full rows (CUDA) or from the upper triangle and mirrored (CPU)."""
     sim = request.getfixturevalue(which)
     s = sim.state
-    mg = _hierarchy(sim)
+    mg = _hierarchy(sim, from_upper=from_upper)
     inner = np.flatnonzero(s.bc == INNER)
     A = _matrix(sim)[inner][:, inner]
     L = mg.levels[0]

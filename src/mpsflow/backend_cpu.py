@@ -501,6 +501,19 @@ def _mg_galerkin_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, 
 
 
 @njit(parallel=True, cache=True)
+def _mg_galerkin_upper(cell_start, sorted_idx, cell, bc, start, col_u, val_u, diag, nx, ny, nz, G, A, active, code):
+    for i in prange(cell.shape[0]):
+        code[i] = mg.cell_code(cell[i], nx, ny)
+    for c in prange(nx * ny * nz):
+        if cell_start[c] < cell_start[c + 1]:
+            mg.galerkin_upper_cell(c, cell_start, sorted_idx, code, bc, start, col_u, val_u, diag, nx, ny, G, active)
+        else:
+            active[c] = 0
+    for c in prange(nx * ny * nz):
+        mg.galerkin_mirror_cell(c, G, active, nx, ny, nz, A)
+
+
+@njit(parallel=True, cache=True)
 def _mg_galerkin_coarsen(Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc):
     for c in prange(Ac.shape[0]):
         mg.galerkin_coarse_cell(c, Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc)
@@ -609,10 +622,16 @@ class MgKernels:
         return idx, int(idx.shape[0])
 
     @staticmethod
-    def galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L):
+    def galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L, upper=None):
         row_base, row_len, stride, col, val, diag = matrix
         if L.code is None or L.code.shape[0] != cell.shape[0]:
             L.code = np.empty(cell.shape[0], dtype=np.int64)
+        if upper is not None:
+            if L.half is None:
+                L.half = np.empty_like(L.A)
+            _mg_galerkin_upper(cell_start, sorted_idx, cell, bc, upper.start, upper.col, upper.val, diag, *L.shape,
+                               L.half, L.A, L.active, L.code)
+            return
         _mg_galerkin_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
                                *L.shape, L.A, L.active, L.code)
 

@@ -543,7 +543,7 @@ class CudaMgKernels:
         return cuda.to_device(idx), int(idx.shape[0])
 
     @staticmethod
-    def galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L):
+    def galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L, upper=None):
         row_base, row_len, stride, col, val, diag = matrix
         nx, ny, nz = L.shape
         n = cell.shape[0]

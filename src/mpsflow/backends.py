@@ -162,11 +162,12 @@ class CpuBackend:
         matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)
         if s.upper is None:
             s.upper = k.UpperTriangle()
-        kernels = k.SymmetricPcgKernels(s.upper) if s.upper.build(matrix, s.p.n) else k.PcgKernels
+        symmetric = s.upper.build(matrix, s.p.n)
+        kernels = k.SymmetricPcgKernels(s.upper) if symmetric else k.PcgKernels
         if pm.solver == "mg_cg":
             if s.multigrid is None:
                 s.multigrid = CellMultigrid(s.grid.shape, k.MgKernels, pm.mg_particle_level)
-            s.multigrid.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)
+            s.multigrid.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix, s.upper if symmetric else None)
             it, res = solve_pcg_preconditioned(kernels, matrix, s.b, s.p.pressure, pm.tol, pm.max_iter,
                                                s.multigrid.apply, s.work)
         else:

@@ -114,6 +114,54 @@ def galerkin_particle_cell(c, cell_start, sorted_idx, code, bc, row_base, row_le
 
 
 @register_jitable
+def galerkin_upper_cell(c, cell_start, sorted_idx, code, bc, start, col_u, val_u, diag, nx, ny, G, active):
+    """Half of row c of the first coarse level from the strict upper triangle of the particle
+    matrix (compressed rows ``start``, ``col_u``, ``val_u``): G[c, s] = the sum of a_ij, i < j, i
+    an inner particle of cell c and j in the cell at slot s, plus (at SELF) half the diagonals;
+    active[c] = 1 when c has an inner particle. :func:`galerkin_mirror_cell` completes the row."""
+    for s in range(27):
+        G[c, s] = 0.0
+    cx, cy, cz = cell_xyz(c, nx, ny)
+    any_inner = False
+    for k in range(cell_start[c], cell_start[c + 1]):
+        i = sorted_idx[k]
+        if bc[i] != INNER:
+            continue
+        any_inner = True
+        G[c, SELF] += 0.5 * diag[i]
+        for e in range(start[i], start[i + 1]):
+            cj = code[col_u[e]]
+            G[c, slot((cj & CODE_MASK) - cx, ((cj >> CODE_BITS) & CODE_MASK) - cy,
+                      (cj >> (2 * CODE_BITS)) - cz)] += val_u[e]
+    active[c] = 1 if any_inner else 0
+
+
+@register_jitable
+def galerkin_mirror_cell(c, G, active, nx, ny, nz, A):
+    """Row c of the first coarse level from the halves of :func:`galerkin_upper_cell`: the pairs
+    i < j with i in c and the pairs with j in c, gathered by the other cell, A[c, s] = G[c, s] +
+    G[c', 26 - s] (c' the cell at slot s; slot 26 - s of c' points back at c). Inactive: identity."""
+    if not active[c]:
+        for s in range(27):
+            A[c, s] = 0.0
+        A[c, SELF] = 1.0
+        return
+    cx, cy, cz = cell_xyz(c, nx, ny)
+    k = 0
+    for dz in range(-1, 2):
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                a = G[c, k]
+                x, y, z = cx + dx, cy + dy, cz + dz
+                if x >= 0 and y >= 0 and z >= 0 and x < nx and y < ny and z < nz:
+                    o = (z * ny + y) * nx + x
+                    if active[o]:
+                        a += G[o, 26 - k]
+                A[c, k] = a
+                k += 1
+
+
+@register_jitable
 def child_cell(c, e, nxf, nyf, nzf, nxc, nyc):
     """The e-th (0..7) of the 2 x 2 x 2 cells of the finer level inside coarse cell c, or -1
     where that child lies outside the finer grid."""
@@ -293,6 +341,7 @@ class Level:
     act: object = None  # indices of the active cells (device array on CUDA)
     n_act: int = 0
     sums: object = None  # level 0 on CUDA: the device buffer of the fused dot product
+    half: object = None  # level 0 on the CPU: the halves of galerkin_upper_cell
     code: object = None  # level 0 only: cell_code of every particle's cell
 
 
@@ -317,12 +366,14 @@ class CellMultigrid:
             shape = tuple((s + 1) // 2 for s in shape)
         self.fine_r = None
 
-    def setup(self, cell_start, sorted_idx, cell, bc, matrix):
-        """Coarse matrices of this step's PPE ``matrix`` = (row_base, row_len, stride, col, val, diag)."""
+    def setup(self, cell_start, sorted_idx, cell, bc, matrix, upper=None):
+        """Coarse matrices of this step's PPE ``matrix`` = (row_base, row_len, stride, col, val, diag);
+        ``upper``: its strict upper triangle where the backend keeps one (CPU,
+        ``backend_cpu.UpperTriangle``): the first coarse level is then summed from half the entries."""
         o = self.ops
         self.cell_start, self.sorted_idx, self.cell, self.bc, self.matrix = cell_start, sorted_idx, cell, bc, matrix
         L0 = self.levels[0]
-        o.galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L0)
+        o.galerkin_particles(cell_start, sorted_idx, cell, bc, matrix, L0, upper)
         L0.act, L0.n_act = o.active_cells(L0.active)
         self.depth = 1
         while self.depth < len(self.levels) and self.levels[self.depth - 1].n_act > COARSEST:
