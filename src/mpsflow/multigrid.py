@@ -15,8 +15,8 @@ correction; the sweep before starts from zero; two coarse corrections on the fir
 correction of the same vector, which needs no product with the particle matrix. Either way M is a
 fixed symmetric positive operator, so CG with M converges like CG. The setup is one pass over the
 matrix per step plus the small coarse products, in parallel. Measured on the 3D dam break
-(323,520 particles): 34 (additive) or 22 (V-cycle) instead of ~150 Jacobi-PCG iterations per
-step, the additive steps 15 % faster, docs/performance.md.
+(323,520 particles): 29.5 (additive, W on the first stencil level) or 22 (V-cycle, before the W)
+instead of ~150 Jacobi-PCG iterations per step, the additive steps faster, docs/performance.md.
 
 Stencil slots: s = 9 (dz + 1) + 3 (dy + 1) + (dx + 1) for the neighbour cell at offset
 (dx, dy, dz); slot 13 is the cell itself. Inactive cells (no inner particle) are identity rows.
