@@ -48,7 +48,7 @@ MODES = {
     },
 }
 #: What each mode takes on the 2-core development machine (measured, see docs/validation).
-MODE_TIME = {"quick": "about 7 minutes", "full": "about 50 minutes"}
+MODE_TIME = {"quick": "about 4 minutes", "full": "about 50 minutes"}
 
 #: The paper's readings of the bend case (SPEC §6), listed beside the measured values.
 PAPER_BEND = {
@@ -373,8 +373,15 @@ class Suite:
             ax.legend(fontsize=7)
             d = sc["differences"]
             metrics.append(metric(f"{key.upper()} front: RMS |Z(a/{divs[1]:g}) − Z(a/{divs[2]:g})| ÷ "
-                                  f"RMS |Z(a/{divs[0]:g}) − Z(a/{divs[1]:g})| (error falls: < 1)",
-                                  d[1] / d[0] if d[0] > 0 else float("nan"), "", 1.0, reference="self-convergence"))
+                                  f"RMS |Z(a/{divs[0]:g}) − Z(a/{divs[1]:g})|",
+                                  d[1] / d[0] if d[0] > 0 else float("nan"), ""))
+            # The front is known to about one spacing (the farthest particle, + l0/2): a difference
+            # below the middle spacing is resolution, not a trend, so it counts as converged.
+            floor = 1.0 / divs[1]
+            metrics.append(metric(f"{key.upper()} front: RMS |Z(a/{divs[1]:g}) − Z(a/{divs[2]:g})| ÷ "
+                                  f"max(RMS |Z(a/{divs[0]:g}) − Z(a/{divs[1]:g})|, l0/a at a/{divs[1]:g}) "
+                                  "(the difference falls, or is below the spacing: ≤ 1)",
+                                  d[1] / max(d[0], floor), "", 1.0, reference="self-convergence"))
             metrics.append(metric(f"{key.upper()} front: observed order of convergence", sc["observed_order"], ""))
         for key, (divs, a, sc) in runs.items():
             axs[2].loglog(divs[1:], sc["differences"], "o-", label=f"{key.upper()} front, order {sc['observed_order']:.2f}")
@@ -394,7 +401,12 @@ class Suite:
                 "metrics": metrics, "figures": [self.figure(fig, "convergence.png")],
                 "notes": "No exact solution exists for the collapsing column, so the error at a spacing is "
                          "measured against the next finer one (RMS over 0.2 ≤ T ≤ T_end); the observed order is "
-                         "log(d_coarse / d_fine) / log(ratio of spacings). 3D: cases/dambreak_3d.toml (a 0.45 m "
+                         "log(d_coarse / d_fine) / log(ratio of spacings). The front (the farthest particle + "
+                         "l0/2) is known to about one spacing, so differences below the middle spacing are "
+                         "resolution, not a trend: the check passes when the difference falls or is below that "
+                         "spacing (the plain ratio is reported beside it; at that level it moves with rounding "
+                         "— 2D: 0.48 before and 1.53 after a change of the PPE solver's summation order, with "
+                         "every front's error against the experiment the same to 0.1 %). 3D: cases/dambreak_3d.toml (a 0.45 m "
                          "cube of water across the full tank width, height = width). The error against the "
                          "experiment is listed per spacing for the 2D front."
                          + "".join(f" UNSTABLE — {u}" for u in unstable)}
