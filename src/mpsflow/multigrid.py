@@ -49,8 +49,8 @@ OMEGA = 0.9
 OMEGA_ADDITIVE = 0.7
 COARSEST = 100  # active cells at or below which a level is solved exactly (dense inverse)
 # Coarse corrections per cycle on each stencil level, finest first (beyond the tuple: 1). Two on the
-# first stencil level (a W-cycle there, V below): the same 8x8x8-particle-cell coarse problem is
-# solved more accurately for the price of a few cheap stencil products. Measured on the 3D dam
+# first stencil level (a W-cycle there, V below): the coarse problem on the cells is solved more
+# accurately for the price of a few cheap stencil products. Measured on the 3D dam
 # break (323,520 particles, three PPEs from step 21, additive particle level): 34 -> 29 CG
 # iterations, solve 4 % faster; two on every level: 28 (docs/performance.md).
 CORRECTIONS = (2,)
