@@ -262,8 +262,9 @@ def _direction(p, r, diag, beta, precondition):
 
 
 @njit(parallel=True, cache=True)
-def _residual(row_base, row_len, stride, col, val, diag, x, b, r, p, precondition):
-    """r = b - A x, p = M^-1 r; returns (b·b, r·r, r·p)."""
+def _residual(row_base, row_len, stride, col, val, diag, x, b, r, p, precondition, have_product=False):
+    """r = b - A x, p = M^-1 r; returns (b·b, r·r, r·p). ``have_product``: r already holds A x
+    (formed from the upper triangle, :class:`SymmetricPcgKernels`)."""
     n = x.shape[0]
     bb = np.zeros(NBLOCKS)
     rr = np.zeros(NBLOCKS)
@@ -274,7 +275,7 @@ def _residual(row_base, row_len, stride, col, val, diag, x, b, r, p, preconditio
         s1 = 0.0
         s2 = 0.0
         for i in range(blk * size, min(n, (blk + 1) * size)):
-            ri = b[i] - op.row_times(i, row_base, row_len, stride, col, val, diag, x)
+            ri = b[i] - (r[i] if have_product else op.row_times(i, row_base, row_len, stride, col, val, diag, x))
             r[i] = ri
             zi = ri / diag[i] if precondition else ri
             p[i] = zi
@@ -367,7 +368,7 @@ class UpperTriangle:
     (then the full rows are used)."""
 
     def __init__(self):
-        self.start = self.col = self.val = None
+        self.start = self.length = self.col = self.val = None
         self.width = 0
         self.chunks = 0
 
@@ -381,7 +382,7 @@ class UpperTriangle:
         if self.col is None or self.col.shape[0] < total or self.val.dtype != val.dtype:
             self.col = np.empty(int(total * 1.2) + 16, dtype=np.uint32)
             self.val = np.empty(self.col.shape[0], dtype=val.dtype)
-        self.start = start
+        self.start, self.length = start, cnt[1:]  # row i: start[i] .. start[i] + length[i]
         self.width = int(_fill_upper(row_base, row_len, col, val, start, self.col, self.val))
         self.chunks = sym_chunks(n, self.width)
         return self.chunks > 0
@@ -424,32 +425,6 @@ def _sym_matvec_dot(start, col_u, val_u, nchunks, diag, p, q):
     return part.sum()
 
 
-@njit(parallel=True, cache=True)
-def _residual_from_product(b, r, p, diag, precondition):
-    """r = b - r (r holding A x), p = M^-1 r; returns (b·b, r·r, r·p)."""
-    n = b.shape[0]
-    bb = np.zeros(NBLOCKS)
-    rr = np.zeros(NBLOCKS)
-    rz = np.zeros(NBLOCKS)
-    size = (n + NBLOCKS - 1) // NBLOCKS
-    for blk in prange(NBLOCKS):
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        for i in range(blk * size, min(n, (blk + 1) * size)):
-            ri = b[i] - r[i]
-            r[i] = ri
-            zi = ri / diag[i] if precondition else ri
-            p[i] = zi
-            s0 += b[i] * b[i]
-            s1 += ri * ri
-            s2 += ri * zi
-        bb[blk] = s0
-        rr[blk] = s1
-        rz[blk] = s2
-    return bb.sum(), rr.sum(), rz.sum()
-
-
 class PcgKernels:
     """The four fused loops of PCG on the CPU (see :func:`mpsflow.pressure.solve_pcg`)."""
 
@@ -478,7 +453,7 @@ class SymmetricPcgKernels(PcgKernels):
 
     def residual(self, row_base, row_len, stride, col, val, diag, x, b, r, p, precondition):
         self.matvec_dot(row_base, row_len, stride, col, val, diag, x, r)
-        return _residual_from_product(b, r, p, diag, precondition)
+        return _residual(row_base, row_len, stride, col, val, diag, x, b, r, p, precondition, True)
 
 
 @njit(parallel=True, cache=True)
@@ -497,16 +472,18 @@ def _mg_galerkin_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, 
         code[i] = mg.cell_code(cell[i], nx, ny)
     for c in prange(nx * ny * nz):
         mg.galerkin_particle_cell(c, cell_start, sorted_idx, code, bc, row_base, row_len, stride, col, val, diag,
-                                  nx, ny, nz, A, active)
+                                  1.0, nx, ny, A, active)
 
 
 @njit(parallel=True, cache=True)
-def _mg_galerkin_upper(cell_start, sorted_idx, cell, bc, start, col_u, val_u, diag, nx, ny, nz, G, A, active, code):
+def _mg_galerkin_upper(cell_start, sorted_idx, cell, bc, start, length, col_u, val_u, diag, nx, ny, nz, G, A, active,
+                       code):
     for i in prange(cell.shape[0]):
         code[i] = mg.cell_code(cell[i], nx, ny)
     for c in prange(nx * ny * nz):
         if cell_start[c] < cell_start[c + 1]:
-            mg.galerkin_upper_cell(c, cell_start, sorted_idx, code, bc, start, col_u, val_u, diag, nx, ny, G, active)
+            mg.galerkin_particle_cell(c, cell_start, sorted_idx, code, bc, start, length, 1, col_u, val_u, diag, 0.5,
+                                      nx, ny, G, active)
         else:
             active[c] = 0
     for c in prange(nx * ny * nz):
@@ -629,8 +606,8 @@ class MgKernels:
         if upper is not None:
             if L.half is None:
                 L.half = np.empty_like(L.A)
-            _mg_galerkin_upper(cell_start, sorted_idx, cell, bc, upper.start, upper.col, upper.val, diag, *L.shape,
-                               L.half, L.A, L.active, L.code)
+            _mg_galerkin_upper(cell_start, sorted_idx, cell, bc, upper.start, upper.length, upper.col, upper.val, diag,
+                               *L.shape, L.half, L.A, L.active, L.code)
             return
         _mg_galerkin_particles(cell_start, sorted_idx, cell, bc, row_base, row_len, stride, col, val, diag,
                                *L.shape, L.A, L.active, L.code)

@@ -416,7 +416,7 @@ def k_mg_galerkin_particles(cell_start, sorted_idx, code, bc, row_base, row_len,
     c = cuda.grid(1)
     if c < nx * ny * nz:
         mg.galerkin_particle_cell(c, cell_start, sorted_idx, code, bc, row_base, row_len, stride, col, val, diag,
-                                  nx, ny, nz, A, active)
+                                  1.0, nx, ny, A, active)
 
 
 @cuda.jit

@@ -88,10 +88,15 @@ def cell_code(c, nx, ny):
 
 @register_jitable
 def galerkin_particle_cell(c, cell_start, sorted_idx, code, bc, row_base, row_len, stride, col, val, diag,
-                           nx, ny, nz, A, active):
+                           diag_weight, nx, ny, A, active):
     """Row c of the first coarse level: A[c, s] = sum of the particle entries a_ij with i an inner
-    particle of cell c and j in the cell at slot s; active[c] = 1 when c has an inner particle.
-    ``code``: :func:`cell_code` of every particle's cell."""
+    particle of cell c and j in the cell at slot s (the diagonals counted ``diag_weight`` times);
+    active[c] = 1 when c has an inner particle, else the identity row. ``code``:
+    :func:`cell_code` of every particle's cell.
+
+    From the full rows (diag_weight 1) this is the row. From the strict upper triangle (rows
+    ``row_base`` = its starts, ``row_len`` its lengths, diag_weight 1/2) it is the half G[c, s]
+    that :func:`galerkin_mirror_cell` completes."""
     for s in range(27):
         A[c, s] = 0.0
     cx, cy, cz = cell_xyz(c, nx, ny)
@@ -101,7 +106,7 @@ def galerkin_particle_cell(c, cell_start, sorted_idx, code, bc, row_base, row_le
         if bc[i] != INNER:
             continue
         any_inner = True
-        A[c, SELF] += diag[i]
+        A[c, SELF] += diag_weight * diag[i]
         base = row_base[i]
         for m in range(row_len[i]):
             a = base + m * stride
@@ -114,31 +119,9 @@ def galerkin_particle_cell(c, cell_start, sorted_idx, code, bc, row_base, row_le
 
 
 @register_jitable
-def galerkin_upper_cell(c, cell_start, sorted_idx, code, bc, start, col_u, val_u, diag, nx, ny, G, active):
-    """Half of row c of the first coarse level from the strict upper triangle of the particle
-    matrix (compressed rows ``start``, ``col_u``, ``val_u``): G[c, s] = the sum of a_ij, i < j, i
-    an inner particle of cell c and j in the cell at slot s, plus (at SELF) half the diagonals;
-    active[c] = 1 when c has an inner particle. :func:`galerkin_mirror_cell` completes the row."""
-    for s in range(27):
-        G[c, s] = 0.0
-    cx, cy, cz = cell_xyz(c, nx, ny)
-    any_inner = False
-    for k in range(cell_start[c], cell_start[c + 1]):
-        i = sorted_idx[k]
-        if bc[i] != INNER:
-            continue
-        any_inner = True
-        G[c, SELF] += 0.5 * diag[i]
-        for e in range(start[i], start[i + 1]):
-            cj = code[col_u[e]]
-            G[c, slot((cj & CODE_MASK) - cx, ((cj >> CODE_BITS) & CODE_MASK) - cy,
-                      (cj >> (2 * CODE_BITS)) - cz)] += val_u[e]
-    active[c] = 1 if any_inner else 0
-
-
-@register_jitable
 def galerkin_mirror_cell(c, G, active, nx, ny, nz, A):
-    """Row c of the first coarse level from the halves of :func:`galerkin_upper_cell`: the pairs
+    """Row c of the first coarse level from the halves G of :func:`galerkin_particle_cell` summed
+    over the upper triangle: the pairs
     i < j with i in c and the pairs with j in c, gathered by the other cell, A[c, s] = G[c, s] +
     G[c', 26 - s] (c' the cell at slot s; slot 26 - s of c' points back at c). Inactive: identity."""
     if not active[c]:
@@ -341,7 +324,7 @@ class Level:
     act: object = None  # indices of the active cells (device array on CUDA)
     n_act: int = 0
     sums: object = None  # level 0 on CUDA: the device buffer of the fused dot product
-    half: object = None  # level 0 on the CPU: the halves of galerkin_upper_cell
+    half: object = None  # level 0 on the CPU: the halves G summed over the upper triangle
     code: object = None  # level 0 only: cell_code of every particle's cell
 
 
