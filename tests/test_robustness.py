@@ -134,7 +134,7 @@ def test_ppe_not_converged_stops_the_run(cases_dir, tmp_path):
                         "--out", str(out), "--no-progress", "--steps", "5", "--set", "method.max_iterations=3"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 4
-    assert "PPE not converged in 3 iterations" in r.stderr and "step 1 " in r.stderr
+    assert "PPE not converged in 3 iterations" in r.stderr and "step 0 (t = 0 s)" in r.stderr  # the t = 0 solve
 
 
 def test_unstable_speed_message_names_the_remedies(cases_dir):
@@ -148,3 +148,45 @@ def test_unstable_speed_message_names_the_remedies(cases_dir):
         check_stability(sim, StepStats(step=7, time=0.007, max_speed=1e3))
     msg = str(e.value)
     assert "speed" in msg and "time.dt" in msg and "method.gamma" in msg and 'pressure_gradient = "minimum"' in msg
+
+
+def test_cg_breakdown_returns_unconverged_and_stops_the_run(cases_dir):
+    """CG on an indefinite matrix stops early (p.Ap <= 0) with a finite residual above the
+    tolerance, below the iteration cap: the run must stop as a non-converged PPE (issue 16.4)."""
+    from mpsflow import backend_cpu as k
+    from mpsflow.config import load_case
+    from mpsflow.pressure import solve_pcg
+    from mpsflow.run import Unstable, check_stability, make_simulation
+    from mpsflow.timestep import StepStats
+
+    n = 2  # A = diag(1, -1), b = (1, 1): p.Ap = 0 at the first iteration
+    matrix = (np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.uint32), 1, np.zeros(1, dtype=np.uint32),
+              np.zeros(1, dtype=np.float32), np.array([1.0, -1.0]))
+    x = np.zeros(n)
+    it, res = solve_pcg(k.PcgKernels, matrix, np.ones(n), x, 1e-7, 100, False, tuple(np.empty(n) for _ in range(3)))
+    assert it < 100 and np.isfinite(res) and res > 1e-7
+    sim = make_simulation(load_case(cases_dir / "hydrostatic_2d.toml"))
+    with pytest.raises(Unstable) as e:
+        check_stability(sim, StepStats(step=3, time=0.003, ppe_iterations=it, ppe_residual=res))
+    assert "PPE not converged" in str(e.value) and "broke down" in str(e.value)
+
+
+def test_output_zero_carries_the_initial_pressure(cases_dir, tmp_path):
+    """Frame 0 and probe row 0 hold the pressure of the t = 0 PPE, not P = 0 (issue 16.5): in the
+    still tank, rho g H at the bottom probe within 5 %."""
+    out = tmp_path / "t0"
+    assert main(["run", str(cases_dir / "hydrostatic_2d.toml"), "--out", str(out), "--steps", "1",
+                 "--no-progress"]) == 0
+    lines = (out / "probes.csv").read_text().splitlines()
+    head, row0 = lines[0].split(","), [float(v) for v in lines[1].split(",")]
+    assert row0[0] == 0.0
+    p_bottom = row0[head.index("p_bottom")]
+    from mpsflow.config import load_case
+
+    case = load_case(cases_dir / "hydrostatic_2d.toml")
+    probe = next(p for p in case.pressure_probe if p["name"] == "p_bottom")
+    depth = case.fluid[0]["max"][1] - probe["position"][1]
+    assert p_bottom == pytest.approx(1000.0 * 9.81 * depth, rel=0.05)
+    frame0 = read_vtu(out / "vtk" / "particles_00000.vtu")
+    fluid = frame0["type"] == 0
+    assert frame0["pressure"][fluid].max() > 0.9 * 1000.0 * 9.81 * depth

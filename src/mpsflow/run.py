@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import math
 import platform
-import shutil
 import signal
 import sys
 import time
@@ -18,13 +17,10 @@ from . import __version__, checkpoint
 from .config import Case, load_case
 from .geometry import build_particles
 from .output import RunWriter, atomic_write
+from .outdir import RunError, prepare as prepare_out_dir
 from .particles import FLUID
 from .probes import CentrelineProfiles, Probes
 from .timestep import STAGES, Simulation
-
-
-class RunError(RuntimeError):
-    """A run could not start (bad output folder, nothing to resume)."""
 
 
 class Unstable(RuntimeError):
@@ -37,16 +33,6 @@ class Interrupted(RuntimeError):
     def __init__(self, msg, signum):
         super().__init__(msg)
         self.signum = signum
-
-
-def prepare_out_dir(out: Path, overwrite: bool) -> None:
-    out = Path(out)
-    if out.exists() and any(out.iterdir()):
-        if not overwrite:
-            raise RunError(f"{out}: output folder exists and is not empty; pass --overwrite to replace it "
-                           "(or --resume to continue the run in it)")
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
 
 
 def cpu_model() -> str:
@@ -81,8 +67,8 @@ def make_simulation(case: Case, device: str = "cpu", precision: str = "float64")
 
 
 def check_stability(sim: Simulation, st) -> None:
-    """Raise :class:`Unstable` on NaN/Inf, a speed or Courant number over its limit, or a PPE that
-    did not converge within its iteration cap."""
+    """Raise :class:`Unstable` on NaN/Inf, a speed or Courant number over its limit, or a PPE solve
+    that ended above its tolerance (iteration cap reached, or CG broke down)."""
     pm, m = sim.params, sim.case.method
     cause = None
     if not (math.isfinite(st.max_speed) and math.isfinite(st.ppe_residual)):
@@ -92,9 +78,12 @@ def check_stability(sim: Simulation, st) -> None:
     elif st.courant > m["courant_limit"]:
         cause = (f"Courant number {st.courant:.3g} above method.courant_limit = {m['courant_limit']:g} "
                  f"(reduce time.dt)")
-    elif st.ppe_iterations >= pm.max_iter and st.ppe_residual > pm.tol:
+    elif st.ppe_residual > pm.tol and st.ppe_iterations >= pm.max_iter:
         cause = (f"PPE not converged in {pm.max_iter} iterations (relative residual {st.ppe_residual:.2e} "
                  f"> {pm.tol:g})")
+    elif st.ppe_residual > pm.tol:  # CG stopped early: p.Ap <= 0 or r.z <= 0 (pressure.py)
+        cause = (f"PPE not converged: CG broke down after {st.ppe_iterations} iterations (relative residual "
+                 f"{st.ppe_residual:.2e} > {pm.tol:g}; the pressure matrix is not positive definite)")
     if cause is None:
         return
     hint = ""
@@ -160,7 +149,7 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
 
     if restored is None:
         sim = Simulation(case, particles, domain, backend=backend)
-        sim.initialise_pressure()
+        check_stability(sim, sim.initialise_pressure())
     else:
         p, order, meta = restored
         sim = Simulation(case, p, domain, backend=backend)

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -243,6 +244,24 @@ class Simulation:
         """The particles on the host (a copy for the CUDA backend, the live arrays on the CPU)."""
         return self.backend.download(self.state)
 
-    def initialise_pressure(self):
-        """Number density, surface flags and a PPE solve at t = 0 so output 0 has a pressure."""
-        self.backend.initial_state(self.state)
+    def initialise_pressure(self) -> StepStats:
+        """The state at t = 0: number density and surface flags at r^0, and the pressure the
+        flow starts with, so that output 0 and probe row 0 carry it (docs/method.md, "The
+        pressure at t = 0"): the first step's PPE, eq. (11)-(13) from V^0 and r^0 with nothing
+        moved, with its divergence source alone (gamma = 0): the t = 0+ pressure of the
+        incompressible fluid (hydrostatic in still water, the potential-flow field of a released
+        column). Returns the solve's statistics."""
+        st = StepStats(step=0, time=self.time)
+        s = self.state
+        self.backend.initial_state(s)
+        self.backend.viscosity_and_gravity(s)
+        self.backend.predict_positions(s)
+        self.backend.number_density_and_free_surface(s)
+        params, s.params = s.params, dataclasses.replace(s.params, gamma=0.0)
+        try:
+            self.backend.assemble_pressure_equation(s)
+            st.ppe_iterations, st.ppe_residual = self.backend.solve_pressure(s)
+        finally:
+            s.params = params
+        self.backend.number_density_and_free_surface(s, at_star=False)  # flags at r^0 again
+        return st

@@ -764,15 +764,16 @@ def run_validate(args) -> int:
         return 2
     out = Path(args.out)
     try:
-        prepare_out_dir(out, args.overwrite)
-    except RunError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 3
-    try:
-        suite = Suite(out, mode, log=lambda msg: print(msg, file=sys.stderr), device=device, precision=args.precision)
+        _cases_dir()  # where it runs is checked before the report folder is touched
     except FileNotFoundError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    try:
+        prepare_out_dir(out, args.overwrite, kind="validate")
+    except RunError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 3
+    suite = Suite(out, mode, log=lambda msg: print(msg, file=sys.stderr), device=device, precision=args.precision)
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     t0 = time.perf_counter()
     print(f"mpsflow validate --{mode} ({MODE_TIME[mode]} on 2 cores) on {device} ({args.precision}): "
