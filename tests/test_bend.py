@@ -117,3 +117,44 @@ def test_case_as_run_reloads_to_the_same_case(cases_dir, tmp_path):
         again = tmp_path / "again.toml"
         again.write_text(case.to_toml())
         assert load_case(again).data == case.data
+
+
+def _csv(path):
+    lines = [ln for ln in path.read_text().splitlines() if ln and not ln.startswith("#")]
+    return lines[0].split(","), np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
+
+
+def test_water_runs_down_the_channel_and_a_resume_keeps_every_output(cases_dir, tmp_path):
+    """The 0.58 m case at l0 = 0.1 m to t = 1.5 s (450 steps): the fluid is conserved (active +
+    lost = start), the front runs down the first reach (past x = 4 m: the gauge there and a
+    channel-floor pressure probe at x = 3 m see water), and a run interrupted at 0.75 s, between
+    the profile times, and resumed writes the same profiles, probes and frames as the straight
+    run (issue 16, items 2 and 8)."""
+    from mpsflow.output import read_vtu
+
+    case = str(cases_dir / "bend" / "h058.toml")
+    common = ["--spacing", "0.1", "--no-progress", "--set", "bend.profile_times=[0.5, 1.0, 1.5]",
+              "--set", "time.output_interval=0.3",
+              "--set", "pressure_probe=[{name = \"p_reach1\", position = [3.0, 1.22, 0.36]}]"]
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert main(["run", case, "--out", str(full), "--end-time", "1.5", *common]) == 0
+    assert main(["run", case, "--out", str(part), "--end-time", "0.75", *common]) == 0
+    assert main(["run", "--resume", str(part), "--end-time", "1.5", "--no-progress"]) == 0
+    for name in ("centreline_profiles.csv", "probes.csv", "particles.pvd"):
+        assert (full / name).read_text() == (part / name).read_text(), name
+    frames = sorted((full / "vtk").glob("*.vtu"))
+    last_full, last_part = read_vtu(frames[-1]), read_vtu(part / "vtk" / frames[-1].name)
+    np.testing.assert_array_equal(last_full["Points"], last_part["Points"])
+    # mass: every fluid particle of the start is in the flow or counted as lost
+    s = json.loads((full / "summary.json").read_text())
+    fluid_now = int((last_full["type"] == 0).sum())
+    assert fluid_now + s["lost_particles"] == s["particles"]["fluid"] and s["lost_particles"] <= 5
+    # the front moves down the first reach, frame after frame
+    fronts = [read_vtu(f)["Points"][read_vtu(f)["type"] == 0, 0].max() for f in frames]
+    assert np.all(np.diff(fronts) > 0) and fronts[-1] > 4.2
+    head, rows = _csv(full / "probes.csv")
+    late = rows[:, 0] >= 1.3
+    assert np.all(rows[late, head.index("h_x4")] > 0.33 + 0.02)  # water above the channel bottom at x = 4 m
+    assert rows[late, head.index("p_reach1")].max() > 100.0
+    head, prof = _csv(full / "centreline_profiles.csv")
+    assert head[3:] == ["h_t0.5", "h_t1", "h_t1.5"]

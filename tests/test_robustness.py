@@ -190,3 +190,33 @@ def test_output_zero_carries_the_initial_pressure(cases_dir, tmp_path):
     frame0 = read_vtu(out / "vtk" / "particles_00000.vtu")
     fluid = frame0["type"] == 0
     assert frame0["pressure"][fluid].max() > 0.9 * 1000.0 * 9.81 * depth
+
+
+def test_resume_is_bitwise_without_a_checkpoint_at_that_step_in_the_straight_run(cases_dir, tmp_path):
+    """dambreak_2d 40 steps straight against 20 + --resume to 40 (the straight run wrote no
+    checkpoint at step 20; issue 16.2): the resumed run rebuilds the same neighbour list at the
+    same positions (checkpoint.py), so it is bitwise equal on the CPU with the same threads."""
+    case = str(cases_dir / "dambreak_2d.toml")
+    common = ["--no-progress", "--threads", "1", "--set", "time.output_interval=0.002"]
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert main(["run", case, "--out", str(full), "--steps", "40", *common]) == 0
+    assert main(["run", case, "--out", str(part), "--steps", "20", *common]) == 0
+    assert main(["run", "--resume", str(part), "--steps", "40", "--no-progress", "--threads", "1"]) == 0
+    assert not (full / "checkpoints" / "step_00000020.npz").exists()
+    for x, y in zip(_final_state(full), _final_state(part)):
+        np.testing.assert_array_equal(x, y)
+    assert (full / "probes.csv").read_text() == (part / "probes.csv").read_text()
+
+
+def test_resume_keeps_the_runs_device_and_precision(cases_dir, tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", str(cases_dir / "hydrostatic_2d.toml"), "--out", str(out), "--steps", "2",
+                 "--no-progress"]) == 0
+    before = sorted(p.name for p in (out / "checkpoints").iterdir())
+    assert main(["run", "--resume", str(out), "--steps", "4", "--precision", "float32", "--no-progress"]) == 2
+    assert "[--precision]" in capsys.readouterr().err
+    assert main(["run", "--resume", str(out), "--steps", "4", "--device", "cuda", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "[--device]" in err[0]
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == before
+    assert main(["run", "--resume", str(out), "--steps", "4", "--device", "cpu", "--no-progress"]) == 0

@@ -819,6 +819,15 @@ class CudaBackend:
                                              s.solid, so[0], so[1], so[2], 1.0 / s.domain.l0, self.stats)
         return int(round(self.stats.copy_to_host()[0]))
 
+    def build_positions(self, s) -> np.ndarray:
+        """The positions the current neighbour list was built at (host copy)."""
+        return s.pos_build.copy_to_host()
+
+    def rebuild_at(self, s, pos_build, radius):
+        """Build the neighbour list at ``pos_build`` (no reordering): a resumed run's list."""
+        s.pos_star.copy_to_device(np.ascontiguousarray(pos_build, dtype=s.pos_star.dtype))
+        self.build_neighbours(s, reorder=False, at_star=True, radius=radius)
+
     def cell_order(self, s):
         return s.sorted_idx.copy_to_host() if s.have_sort else None
 

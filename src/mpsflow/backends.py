@@ -191,6 +191,15 @@ class CpuBackend:
         return int(k.remove_escaped(s.p.pos, s.p.vel, s.p.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2],
                                     d.solid, so[0], so[1], so[2], 1.0 / d.l0))
 
+    def build_positions(self, s: CpuState) -> np.ndarray:
+        """The positions the current neighbour list was built at (a copy)."""
+        return s.pos_build.copy()
+
+    def rebuild_at(self, s: CpuState, pos_build, radius):
+        """Build the neighbour list at ``pos_build`` (no reordering): a resumed run's list."""
+        np.copyto(s.pos_star, pos_build)
+        self.build_neighbours(s, reorder=False, at_star=True, radius=radius)
+
     def cell_order(self, s: CpuState):
         return s.sorted_idx
 

@@ -61,8 +61,9 @@ def measure(case_path, device, spacing=None, steps=20, warmup=5, precision="floa
 
 def _child(args) -> dict:
     env = dict(os.environ)
+    precision = args.precision if args.device_one == "cuda" else "float64"  # the CPU computes in float64
     cmd = [sys.executable, "-m", "mpsflow.bench", "--child", args.case, "--device", args.device_one,
-           "--steps", str(args.steps), "--warmup", str(args.warmup), "--precision", args.precision]
+           "--steps", str(args.steps), "--warmup", str(args.warmup), "--precision", precision]
     if args.spacing:
         cmd += ["--spacing", str(args.spacing)]
     for s in args.set:
@@ -123,6 +124,9 @@ def run_bench(args) -> int:
     from .run import machine_info
 
     try:
+        if args.steps < 1 or args.warmup < 0:
+            raise CaseError(f"--steps/--warmup: [steps] at least 1 timed step and 0 or more warm-up steps, got "
+                            f"--steps {args.steps} --warmup {args.warmup}")
         load_case(args.case, overrides=args.set, spacing=args.spacing)
     except CaseError as e:
         print(f"error: {e}", file=sys.stderr)

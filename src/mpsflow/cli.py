@@ -3,14 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from . import __version__
 from .config import CaseError, load_case
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line (exit 2), like every other user error."""
+
+    def error(self, message):
+        self.exit(2, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="mpsflow", description="MPS (Moving Particle Semi-implicit) solver for free-surface flow.")
+    ap = _Parser(prog="mpsflow", description="MPS (Moving Particle Semi-implicit) solver for free-surface flow.")
     ap.add_argument("--version", action="version", version=f"mpsflow {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
 
@@ -26,9 +34,11 @@ def _parser() -> argparse.ArgumentParser:
     lim.add_argument("--end-time", type=float, help="simulated end time [s] (default: the case's time.end_time)")
     r.add_argument("--spacing", type=float, help="particle spacing l0 [m]; dt is scaled by the same factor (constant Courant number)")
     r.add_argument("--output-interval", type=float, help="simulated time between particle outputs [s]")
-    r.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
-    r.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"), help="where to compute (default cpu)")
-    r.add_argument("--precision", default="float64", choices=("float64", "float32"), help="floating point precision")
+    r.add_argument("--threads", type=int, help="CPU threads, 1 to the number of cores (default: all cores)")
+    r.add_argument("--device", choices=("cpu", "cuda", "auto"),
+                   help="where to compute (default cpu; auto: CUDA when a GPU is usable; --resume keeps the run's)")
+    r.add_argument("--precision", choices=("float64", "float32"),
+                   help="floating point precision (default float64; float32: CUDA only; --resume keeps the run's)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a case value, e.g. --set method.gamma=0.02 --set time.dt=5e-4 (repeatable)")
     r.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
@@ -85,6 +95,33 @@ def main(argv=None) -> int:
     return 2
 
 
+def check_threads(threads) -> None:
+    """``--threads``: 1 to the cores Numba can use (:class:`CaseError` otherwise)."""
+    if threads is None:
+        return
+    import numba
+
+    most = numba.config.NUMBA_NUM_THREADS
+    if not 1 <= threads <= most:
+        raise CaseError(f"--threads: [threads] must be between 1 and {most} (the cores Numba can use), got {threads}")
+
+
+def check_device(device, precision) -> None:
+    """``--device`` / ``--precision``: float32 is a CUDA option; cuda needs a usable GPU
+    (:class:`CaseError` otherwise). ``auto`` falls back to the CPU, but not in float32."""
+    from .backends import cuda_available
+
+    if device is None and precision is None:
+        return
+    gpu = device in ("cuda", "auto") and cuda_available()
+    if device == "cuda" and not gpu:
+        raise CaseError("--device: [device] cuda: no usable CUDA GPU found (numba.cuda.is_available() is False); "
+                        "use --device cpu or auto")
+    if precision == "float32" and not gpu:
+        raise CaseError("--precision: [precision] float32 runs on CUDA only and no GPU is in use; the CPU computes "
+                        "in float64: drop --precision (or use --device cuda on a machine with a GPU)")
+
+
 def _run(args) -> int:
     from .run import Interrupted, RunError, Unstable, run_case
 
@@ -92,16 +129,24 @@ def _run(args) -> int:
     if args.output_interval is not None:
         overrides.append(f"time.output_interval={args.output_interval!r}")
     try:
+        check_threads(args.threads)
         if args.resume:
-            if args.case or overrides or args.spacing:
-                raise RunError("--resume DIR continues the run as it was set up: give no case, --set or --spacing")
+            given = [flag for flag, v in (("a case file", args.case), ("--out", args.out), ("--set", args.set),
+                                          ("--spacing", args.spacing), ("--output-interval", args.output_interval),
+                                          ("--overwrite", args.overwrite)) if v]
+            if given:
+                raise CaseError(f"--resume: [{given[0]}] a resumed run continues as it was set up; only --steps, "
+                                f"--end-time, --threads and --no-progress may be given with --resume")
             case, out = None, args.resume
         else:
             if not args.case or not args.out:
-                raise RunError("give a case file and --out DIR (or --resume DIR)")
+                raise CaseError("mpsflow run: [CASE, --out] give a case file and --out DIR (or --resume DIR)")
+            check_device(args.device, args.precision)
             case, out = load_case(args.case, overrides=overrides, spacing=args.spacing), args.out
         if args.steps is not None and args.steps < 0:
-            raise CaseError(f"{args.case}: [--steps] must be >= 0, got {args.steps}")
+            raise CaseError(f"--steps: [steps] must be >= 0, got {args.steps}")
+        if args.end_time is not None and not (math.isfinite(args.end_time) and args.end_time > 0):
+            raise CaseError(f"--end-time: [end_time] must be > 0, got {args.end_time}")
         run_case(case, out, steps=args.steps, end_time=args.end_time, device=args.device,
                  precision=args.precision, threads=args.threads, progress=not args.no_progress,
                  overwrite=args.overwrite, resume=bool(args.resume))

@@ -464,8 +464,8 @@ def load_case(path, overrides=(), spacing: float | None = None) -> Case:
     for ov in overrides:
         apply_override(raw, ov, path=f"{path} (--set {ov})")
     if spacing is not None:
-        if spacing <= 0:
-            raise CaseError(f"{path}: [--spacing] must be > 0, got {spacing}")
+        if not (math.isfinite(spacing) and spacing > 0):
+            raise CaseError(f"{path}: [--spacing] must be a finite number > 0, got {spacing}")
         old = raw.get("case", {}).get("spacing")
         if isinstance(old, (int, float)) and old > 0 and isinstance(raw.get("time", {}).get("dt"), (int, float)):
             raw["time"]["dt"] = raw["time"]["dt"] * spacing / old

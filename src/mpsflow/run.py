@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, checkpoint
-from .config import Case, load_case
+from .config import Case, CaseError, load_case
 from .geometry import build_particles
 from .output import RunWriter, atomic_write
 from .outdir import RunError, prepare as prepare_out_dir
@@ -99,12 +99,30 @@ def check_stability(sim: Simulation, st) -> None:
                    f"({', '.join(f'{x:.4g}' for x in p.pos[:sim.case.dim, k])}) m, |V| = {speed[k]:.4g} m/s{hint}")
 
 
+def resumed_device(out: Path, meta: dict, device: str | None, precision: str | None) -> tuple[str, str]:
+    """The device and precision a resumed run keeps: the run's own; a different one asked for is
+    refused (:class:`CaseError`, exit 2)."""
+    from .backends import cuda_available
+
+    was_device, was_precision = meta.get("device", "cpu"), meta.get("precision", "float64")
+    if precision is not None and precision != was_precision:
+        raise CaseError(f"{out}: [--precision] the run was computed in {was_precision}; resume it without "
+                        f"--precision (a resumed run keeps its precision)")
+    if device is not None:
+        asked = ("cuda" if cuda_available() else "cpu") if device == "auto" else device
+        if asked != was_device:
+            raise CaseError(f"{out}: [--device] the run was computed on {was_device}; resume it without --device "
+                            f"(a resumed run keeps its device)")
+    return was_device, was_precision
+
+
 def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: float | None = None,
-             device: str = "cpu", precision: str = "float64", threads: int | None = None,
+             device: str | None = None, precision: str | None = None, threads: int | None = None,
              progress: bool = True, overwrite: bool = False, resume: bool = False, log=print) -> dict:
     """Simulate ``case`` (or resume the run in ``out``) and write its outputs. Returns the summary.
 
     ``steps`` / ``end_time`` limit the run, counted from t = 0 of the run (also when resuming).
+    ``device`` / ``precision``: default cpu / float64; a resumed run keeps its own.
     """
     import numba
 
@@ -120,7 +138,9 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
             raise RunError(f"{out}: nothing to resume (no checkpoints/ or case.toml); start it with mpsflow run CASE --out {out}")
         case = load_case(out / "case.toml")
         restored = checkpoint.load(ck)
+        device, precision = resumed_device(out, restored[2], device, precision)
         log(f"resuming {out} from {ck.name} (step {restored[2]['step']}, t = {restored[2]['time']:.6g} s)")
+    device, precision = device or "cpu", precision or "float64"
     backend = make_backend(device, precision)
     particles, domain = build_particles(case)  # validates the geometry before anything is written
     if not resume:
@@ -155,9 +175,13 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
         sim = Simulation(case, p, domain, backend=backend)
         sim.backend.set_cell_order(sim.state, order)
         sim.step_count, sim.time = int(meta["step"]), float(meta["time"])
+        if "list" in meta:
+            sim.restore_list_state(meta["list"], meta["pos_build"])
     probes = Probes(case, sim.params.consts.n0)
     writer.probe_names = probes.names
     profiles = CentrelineProfiles(case, probes) if case.bend.get("enabled") else None
+    if profiles is not None and restored is not None:
+        profiles.columns = {float(t): np.array(h, dtype=float) for t, h in restored[2].get("profiles", [])}
     t_out, t_probe, t_ckpt = (case.time[k] for k in ("output_interval", "probe_interval", "checkpoint_interval"))
     if restored is None:
         host = sim.fetch()
@@ -168,19 +192,26 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
     else:
         meta = restored[2]
         writer.frames = [tuple(f) for f in meta["frames"]]
+        if meta.get("last_frame_off_schedule") and writer.frames:
+            # the frame the stopped run wrote at its last step is not on the output schedule: the
+            # resumed run replaces it, so its outputs equal the uninterrupted run's
+            (out / writer.frames.pop()[1]).unlink(missing_ok=True)
+            writer.write_pvd()
         writer.probe_rows = meta["probe_rows"]
         next_out, next_probe, next_ckpt = meta["next_out"], meta["next_probe"], meta["next_ckpt"]
 
-    def book():
-        return {"frames": writer.frames, "probe_rows": writer.probe_rows, "probe_names": writer.probe_names,
-                "probe_width": 1 + len(writer.probe_names), "next_out": next_out, "next_probe": next_probe,
-                "next_ckpt": next_ckpt}
+    off_schedule = False  # the last frame was written only because the run stopped there
 
     def save_checkpoint():
         host = sim.fetch()
-        checkpoint.save(out, host, sim.backend.cell_order(sim.state), sim.step_count, sim.time, book(),
-                        case.time["checkpoint_keep"])
-        sim.invalidate_neighbours()  # a run resumed from here starts with a fresh list: so does this one
+        list_meta, pos_build = sim.list_state()
+        book = {"frames": writer.frames, "probe_rows": writer.probe_rows, "probe_names": writer.probe_names,
+                "probe_width": 1 + len(writer.probe_names), "next_out": next_out, "next_probe": next_probe,
+                "next_ckpt": next_ckpt, "last_frame_off_schedule": off_schedule, "device": backend.name,
+                "precision": precision, "list": list_meta,
+                "profiles": [[t, [float(v) for v in h]] for t, h in profiles.columns.items()] if profiles else []}
+        checkpoint.save(out, host, sim.backend.cell_order(sim.state), sim.step_count, sim.time, book,
+                        case.time["checkpoint_keep"], pos_build=pos_build)
 
     if restored is None:
         save_checkpoint()  # a last good state exists from the start
@@ -216,7 +247,9 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
                 bar.update(1)
                 bar.set_postfix_str(f"t={st.time:.4f}s ppe={st.ppe_iterations} C={st.courant:.3f}", refresh=False)
             last = n == todo - 1
-            due_out = st.time >= next_out - 0.5 * dt or last
+            scheduled = st.time >= next_out - 0.5 * dt
+            due_out = scheduled or last
+            off_schedule = due_out and not scheduled
             due_probe = bool(probes.names) and st.time >= next_probe - 0.5 * dt
             due_profiles = profiles.due(st.time, dt) if profiles else []
             if due_out or due_probe or due_profiles:

@@ -195,11 +195,23 @@ class Simulation:
         self.lost_at_build = self.last.lost_particles if fresh else int((self.particles.ptype == GHOST).sum())
         self.backend.build_neighbours(self.state, reorder=reorder, radius=p.list_radius(self.skin))
 
-    def invalidate_neighbours(self):
-        """The next step builds a fresh list and reorders (after a checkpoint, so that a resumed
-        run, which starts without a list, takes the same path bit for bit)."""
-        self.skin = 0.0
-        self.reordered_at = self.step_count - max(self.params.reorder_interval, 1)
+    def list_state(self) -> tuple[dict, np.ndarray | None]:
+        """What the next steps' neighbour list depends on, for a checkpoint: the list's skin, the
+        last reordering, the lost count at its build, the last step's statistics (JSON), and the
+        positions it was built at (None before the first step)."""
+        meta = {"skin": self.skin, "reordered_at": self.reordered_at, "lost_at_build": self.lost_at_build,
+                "last": dataclasses.asdict(self.last)}
+        return meta, (self.backend.build_positions(self.state) if self.skin > 0.0 else None)
+
+    def restore_list_state(self, meta: dict, pos_build: np.ndarray | None) -> None:
+        """Continue from :meth:`list_state`: the same list rebuilt at the same positions (same
+        particle order, same cells, same rows), so a resumed run steps bit for bit like the run
+        that wrote the checkpoint."""
+        self.skin, self.reordered_at = float(meta["skin"]), int(meta["reordered_at"])
+        self.lost_at_build = int(meta["lost_at_build"])
+        self.last = StepStats(**meta["last"])
+        if self.skin > 0.0 and pos_build is not None:
+            self.backend.rebuild_at(self.state, pos_build, self.params.list_radius(self.skin))
 
     def viscosity_and_gravity(self):
         self.backend.viscosity_and_gravity(self.state)

@@ -744,7 +744,15 @@ def run_validate(args) -> int:
 
     from .run import RunError, prepare_out_dir
 
+    from .cli import check_threads
+    from .config import CaseError
+
     mode = "full" if args.full else "quick"
+    try:
+        check_threads(args.threads)
+    except CaseError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     if args.threads:
         numba.set_num_threads(int(args.threads))
     names = Suite.CHECKS
