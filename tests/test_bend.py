@@ -93,8 +93,10 @@ def test_probes_on_still_water(cases_dir, tmp_path):
     assert prof[1].startswith("s,x,y,h_t0.3")
     s = json.loads((out / "summary.json").read_text())
     assert s["lost_particles"] == 0
-    # figures: rendered headless, non-empty, listed in the summary
+    # figures: rendered headless, non-empty
+    summary_before = (out / "summary.json").read_bytes()
     assert main(["plot", str(out)]) == 0
+    assert (out / "summary.json").read_bytes() == summary_before  # plot leaves the run's files alone
     for name in ("probes.png", "probe_maxima.csv", "centreline_profiles.png", "snapshot_t0.3.png",
                  "surface_velocity_t0.3.png", "surface_velocity_t0.3.csv"):
         f = out / "figures" / name
@@ -104,7 +106,6 @@ def test_probes_on_still_water(cases_dir, tmp_path):
     assert (out / "figures" / "surface_velocity_t0.3.csv").read_text().startswith("x,y,z,u,v,w,speed")
     maxima = (out / "figures" / "probe_maxima.csv").read_text().splitlines()
     assert maxima[0] == "probe,maximum" and maxima[1].startswith("p_floor,")
-    assert "figures/probes.png" in json.loads((out / "summary.json").read_text())["figures"]
     png = tmp_path / "maxima.png"
     assert main(["plot", str(out), str(out), "--maxima", str(png)]) == 0
     assert png.stat().st_size > 1000

@@ -77,6 +77,7 @@ BAD = [
 
 @pytest.mark.parametrize("text,key", BAD)
 def test_bad_case_names_file_and_key(tmp_path, text, key):
+    assert text != GOOD  # the mutation took effect
     path = _case(tmp_path, text)
     with pytest.raises(CaseError) as e:
         load_case(path)
@@ -85,8 +86,9 @@ def test_bad_case_names_file_and_key(tmp_path, text, key):
 
 
 def test_particle_count_beyond_memory(tmp_path):
-    case = load_case(_case(tmp_path, GOOD.replace("inner_max = [0.3, 0.3]", "inner_max = [300.0, 300.0]")
-                           .replace("spacing = 0.01", "spacing = 0.01")))
+    big = GOOD.replace("inner_max = [0.3, 0.3]", "inner_max = [300.0, 300.0]")
+    assert big != GOOD
+    case = load_case(_case(tmp_path, big))  # a lattice of 9e8 points at l0 = 1 cm
     with pytest.raises(CaseError, match="memory"):
         build_particles(case)
 

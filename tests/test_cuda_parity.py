@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("numba.cuda")
+import numba.cuda  # noqa: F401  (numba-cuda is in the test extra: a missing one fails, never skips)
 
 HELPER = Path(__file__).parent / "helpers" / "cuda_parity.py"
 

@@ -12,7 +12,7 @@ from mpsflow.particles import FLUID
 
 @pytest.mark.parametrize("dim,k", [(2, 32), (3, 12)])
 def test_square_lattice_unstable_close_packed_stable(dim, k):
-    """Under the pair forces of SPEC eq. (5) at uniform pressure (re = 2.1 l0) the square/cubic
+    """Under the pair forces of docs/method.md eq. (5) at uniform pressure (re = 2.1 l0) the square/cubic
     lattice has a growing mode (neighbouring columns shearing: growth rate² 0.21 (2D) / 0.18 (3D)
     in units of 2 D P / (ρ n0 l0²)); hexagonal and FCC have none (largest eigenvalue ≤ 0 up to
     the acoustic branch's round-off at k → 0)."""

@@ -15,6 +15,7 @@ from mpsflow.run import make_simulation
 
 from test_operators import _matrix
 from test_operators import ppe_state as _ppe_state
+from conftest import CASES
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +30,7 @@ def state_2d():
 
 @pytest.fixture(scope="module")
 def state_3d():
-    return _ppe_state(load_case("cases/dambreak_3d.toml", spacing=0.02), 10)
+    return _ppe_state(load_case(CASES / "dambreak_3d.toml", spacing=0.02), 10)
 
 
 def _hierarchy(sim, particle_level="additive", from_upper=False):
@@ -132,7 +133,7 @@ def test_mg_pcg_needs_far_fewer_iterations_than_jacobi(state_3d, level, factor):
 def test_mg_run_follows_the_jacobi_run():
     """A whole run with method.solver = 'mg_cg' matches the default solver's to the solvers'
     tolerance (the 2D dam break, 100 steps)."""
-    sims = [make_simulation(load_case("cases/dambreak_2d.toml", overrides=[f"method.solver={solver}"]))
+    sims = [make_simulation(load_case(CASES / "dambreak_2d.toml", overrides=[f"method.solver={solver}"]))
             for solver in ("jacobi_cg", "mg_cg")]
     for _ in range(100):
         stats = [sim.step() for sim in sims]

@@ -8,13 +8,14 @@ from mpsflow import backend_cpu as k
 from mpsflow.config import load_case
 from mpsflow.particles import DUMMY, GHOST
 from mpsflow.run import make_simulation
+from conftest import CASES
 
 
 @pytest.fixture(scope="module", params=[2, 3])
 def moved(request):
     """A dam break after 30 steps: particles off the lattice and out of cell order."""
-    case = (load_case("cases/dambreak_2d.toml") if request.param == 2 else
-            load_case("cases/dambreak_3d.toml", spacing=0.03))
+    case = (load_case(CASES / "dambreak_2d.toml") if request.param == 2 else
+            load_case(CASES / "dambreak_3d.toml", spacing=0.03))
     sim = make_simulation(case)
     for _ in range(30):
         sim.step()
@@ -68,7 +69,7 @@ def test_speed_sized_skin_and_list_reuse_change_only_rounding():
     a run that builds a full-skin list every step (2D dam break, 300 steps): the same flow to
     rounding (positions within 1e-6 l0, pressure within 1e-5 of its maximum; measured 2e-8 and
     6e-7, the PPE tolerance is 1e-7), lists reused in part of the steps, a shorter list."""
-    sims = [make_simulation(load_case("cases/dambreak_2d.toml")) for _ in range(2)]
+    sims = [make_simulation(load_case(CASES / "dambreak_2d.toml")) for _ in range(2)]
     fixed = sims[1].params
     fixed.skin_for = lambda speed, floor=True: fixed.skin
     sims[1].backend.drift_since_build = lambda state: np.inf  # never reuse
@@ -89,7 +90,7 @@ def test_speed_sized_skin_and_list_reuse_change_only_rounding():
 
 def test_list_is_rebuilt_when_a_particle_would_outrun_the_skin():
     """A list is reused only while drift + this step's motion stays within half the skin."""
-    sim = make_simulation(load_case("cases/dambreak_2d.toml"))
+    sim = make_simulation(load_case(CASES / "dambreak_2d.toml"))
     for _ in range(5):
         sim.step()
     sim.backend.drift_since_build = lambda state: 0.5 * sim.skin  # as if a particle had moved half the skin

@@ -1,4 +1,4 @@
-"""Operators on analytic fields in the interior of a lattice (SPEC eqs. 3–10, 13)."""
+"""Operators on analytic fields in the interior of a lattice (docs/method.md eqs. 3–10, 13)."""
 
 import numpy as np
 import pytest
@@ -12,6 +12,7 @@ from mpsflow.lattice import lattice_constants
 from mpsflow.particles import FLUID, kernel_weight
 from mpsflow.pressure import solve_pcg
 from mpsflow.run import make_simulation
+from conftest import CASES
 
 
 def test_kernel_values():
@@ -238,8 +239,8 @@ def test_upper_triangle_product_equals_the_full_rows(dim):
     thread count; the initial residual likewise."""
     from numba import get_num_threads, set_num_threads
 
-    case = (load_case("cases/dambreak_3d.toml", spacing=0.03) if dim == 3 else
-            load_case("cases/dambreak_2d.toml"))
+    case = (load_case(CASES / "dambreak_3d.toml", spacing=0.03) if dim == 3 else
+            load_case(CASES / "dambreak_2d.toml"))
     sim = ppe_state(case, 15)
     s, n = sim.state, sim.particles.n
     matrix = (s.nbr_base, s.row_len, 1, s.col, s.val, s.diag)

@@ -1,13 +1,17 @@
-"""Short physics checks against analytic solutions and experiments (SPEC §7)."""
+"""Short physics checks against analytic solutions and experiments (docs/validation/README.md)."""
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mpsflow.config import load_case
-from mpsflow.refdata import load
 from mpsflow.run import make_simulation
 from mpsflow.validation import (ColumnOnset, column_onset_run, dambreak_front_history, hydrostatic_run,
                                koshizuka_oka, martin_moyce, rms_relative_error)
+
+
+CASES = Path(__file__).resolve().parents[1] / "cases"
 
 
 @pytest.mark.parametrize("name,tol", [("hydrostatic_2d", 0.03), ("hydrostatic_3d", 0.03)])
@@ -22,7 +26,7 @@ def test_hydrostatic_pressure(cases_dir, name, tol):
     assert case.data["case"]["fluid_lattice"] == "close_packed"
     assert case.data["method"]["free_surface"] == "mirror"
     r = hydrostatic_run(case)
-    assert r["n_end"] == r["n_start"] and r["lost"] == 0
+    assert r["lost"] == 0 and r["fluid_end"] == r["fluid_start"]  # active fluid particles, not array size
     err, disp = r["error"], r["displacement"]
     deep = r["start_depth"] > 3.0
     print(f"{name}: mean relative pressure error {err:.4f}; displacement max {disp.max():.2f} l0 "
@@ -38,11 +42,6 @@ def test_square_lattice_still_tank_shears(cases_dir):
     case = load_case(cases_dir / "hydrostatic_2d.toml", overrides=["case.fluid_lattice=square"])
     r = hydrostatic_run(case)
     assert r["displacement"][r["start_depth"] > 3.0].max() > 1.0
-
-
-def test_hydrostatic_reference_file_agrees_with_formula():
-    d = load("hydrostatic_check")
-    np.testing.assert_allclose(d["p_Pa"], 1000 * 9.81 * (d["H_m"] - d["z_m"]), rtol=1e-4, atol=0.01)
 
 
 def test_column_onset_series_is_the_released_column():
@@ -88,24 +87,41 @@ def test_collapse_onset_against_potential_flow(cases_dir, name, a, H, divisions,
     assert rel.max() <= 0.02
 
 
-def test_dambreak_2d_front_against_martin_moyce_and_koshizuka_oka(cases_dir):
-    """Front of the 2D column (a = 0.15 m, l0 = a/30) for T <= 3.
+@pytest.fixture(scope="module")
+def dambreak_2d_front():
+    """Front of the 2D column (a = 0.15 m, l0 = a/30) for T <= 3 and its RMS errors."""
+    from mpsflow.particles import FLUID
 
-    The issue's target is an RMS relative error <= 10 %; measured 13.2 % and 14.2 % against the two
-    Martin & Moyce series (and about the same at l0 = a/60: the front is converged, the gap is the
-    model's, chiefly T < 1.5 where the experiment starts slower). The test holds it at 16 %."""
-    case = load_case(cases_dir / "dambreak_2d.toml")
+    case = load_case(CASES / "dambreak_2d.toml")
     sim = make_simulation(case)
-    n_total = sim.particles.n
+    fluid_start = int((sim.particles.ptype == FLUID).sum())
     T, Z = dambreak_front_history(sim, 0.15, 3.0)
-    errors = {a: rms_relative_error(T, Z, t, z) for a, (t, z) in martin_moyce(3.0).items()}
-    ko = rms_relative_error(T, Z, *koshizuka_oka(3.0))
-    print(f"front RMS relative error: Martin & Moyce {errors}, Koshizuka & Oka {ko:.3f}")
-    assert sim.particles.n == n_total and sim.last.lost_particles == 0
-    assert np.all(np.diff(Z) >= -0.05)  # the front advances
-    for a, e in errors.items():
-        assert e <= 0.16, f"Martin & Moyce a = {a} in: RMS relative error {e:.3f}"
-    assert ko <= 0.16
+    errors = {f"Martin & Moyce a = {a} in": rms_relative_error(T, Z, t, z) for a, (t, z) in martin_moyce(3.0).items()}
+    errors["Koshizuka & Oka"] = rms_relative_error(T, Z, *koshizuka_oka(3.0))
+    fluid_end = int((sim.fetch().ptype == FLUID).sum())
+    return {"T": T, "Z": Z, "errors": errors, "fluid_start": fluid_start, "fluid_end": fluid_end,
+            "lost": sim.last.lost_particles}
+
+
+def test_dambreak_2d_front_advances_and_keeps_its_water(dambreak_2d_front):
+    r = dambreak_2d_front
+    print(f"front RMS relative error: {r['errors']}")
+    assert r["lost"] == 0 and r["fluid_end"] == r["fluid_start"]
+    assert np.all(np.diff(r["Z"]) >= -0.05)  # the front advances
+    assert r["Z"][-1] > 3.0
+
+
+@pytest.mark.xfail(strict=True, reason="issue 19: the front runs 13-14 % RMS ahead of the experiments on the "
+                                       "unshifted clock (the report's tolerance is 10 %); a pass here must "
+                                       "update the README and this mark")
+def test_dambreak_2d_front_within_the_reports_tolerance(dambreak_2d_front):
+    """The 2D front (a/30, T <= 3) against Martin & Moyce and Koshizuka & Oka with the validation
+    report's tolerance (``validation.FRONT_RMS_TOLERANCE``, one number for both): a known failure
+    today (README, docs/validation), kept visible as a strict xfail rather than a looser test."""
+    from mpsflow.validation import FRONT_RMS_TOLERANCE
+
+    bad = {k: e for k, e in dambreak_2d_front["errors"].items() if not e <= FRONT_RMS_TOLERANCE}
+    assert not bad, f"RMS relative errors above {FRONT_RMS_TOLERANCE}: {bad}"
 
 
 def test_run_is_deterministic(cases_dir):

@@ -136,7 +136,7 @@ def viscosity_gravity(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_lap,
 
 @njit(parallel=True, cache=True)
 def move(pos, vel, ptype, dt, out):
-    """out = pos + dt vel for fluid particles (SPEC eq. 12 and 15); others stay."""
+    """out = pos + dt vel for fluid particles (docs/method.md eq. 12 and 15); others stay."""
     for i in prange(ptype.shape[0]):
         x, y, z = op.advance(i, pos, vel, ptype, dt)
         out[0, i] = x
@@ -180,7 +180,7 @@ def ppe_system(pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, st
 
 @njit(parallel=True, cache=True)
 def gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form, dt, rho, vel):
-    """SPEC eq. (14): V^{n+1} = V* - (dt/rho) <grad P^{n+1}> (fluid); others at rest."""
+    """docs/method.md eq. (14): V^{n+1} = V* - (dt/rho) <grad P^{n+1}> (fluid); others at rest."""
     for i in prange(ptype.shape[0]):
         gx, gy, gz = op.pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form)
         u, v, w = op.corrected_velocity(i, vel_star, ptype, gx, gy, gz, dt / rho)

@@ -115,7 +115,7 @@ def add_arguments(ap):
     ap.add_argument("--devices", default="cpu1,cpu,cuda", help="comma list of cpu1 (one core), cpu (all cores), cuda")
     ap.add_argument("--precision", default="float64", choices=("float64", "float32"), help="CUDA precision")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a case value")
-    ap.add_argument("--json", default="bench.json", help="JSON results file (default bench.json)")
+    ap.add_argument("--json", metavar="FILE", help="also write the results as JSON to FILE (default: none)")
 
 
 def run_bench(args) -> int:
@@ -147,8 +147,9 @@ def run_bench(args) -> int:
     print(text)
     doc = {"case": args.case, "spacing": args.spacing, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
            "machine": machine_info(), "paper": PAPER, "results": rows, "markdown": text}
-    with open(args.json, "w") as f:
-        json.dump(doc, f, indent=2)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(doc, f, indent=2)
     return 0
 
 

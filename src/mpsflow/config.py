@@ -64,7 +64,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "dimension": Key("choice", REQUIRED, "2 or 3 (3D: z is up; 2D: y is up)", choices=(2, 3)),
         "spacing": Key("float", REQUIRED, "particle spacing l0 [m]", _positive),
         "description": Key("str", "", "free text"),
-        "fluid_lattice": Key("choice", "square", "arrangement of the fluid particles at t = 0: 'square' (cubic in 3D, like the walls) or 'close_packed' (hexagonal in 2D, FCC in 3D, at the same particle density; n0 and λ from it). The square lattice is an unstable equilibrium of the pressure gradient (SPEC eq. 5): still water slowly shears it; the close-packed one is stable (docs/method.md)", choices=("square", "close_packed")),
+        "fluid_lattice": Key("choice", "square", "arrangement of the fluid particles at t = 0: 'square' (cubic in 3D, like the walls) or 'close_packed' (hexagonal in 2D, FCC in 3D, at the same particle density; n0 and λ from it). The square lattice is an unstable equilibrium of the pressure gradient (docs/method.md eq. 5): still water slowly shears it; the close-packed one is stable (docs/method.md)", choices=("square", "close_packed")),
     },
     "physics": {
         "density": Key("float", 1000.0, "fluid density rho [kg/m^3]", _positive),
@@ -72,14 +72,14 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "gravity": Key("vec", None, "gravity vector [m/s^2]; default -9.81 along the up axis"),
     },
     "method": {
-        "re_number_density": Key("float", 2.1, "radius of number density, gradient, divergence and free-surface vector, in l0 (SPEC eq. 4, 5, 9)", _ratio_radius),
-        "re_laplacian": Key("float", None, "radius of the Laplacian (viscosity and PPE), in l0; default 3.1 in 2D, 2.1 in 3D (SPEC eq. 6)"),
-        "surface_low": Key("float", 0.80, "n* <= surface_low n0: free surface (SPEC eq. 8)", _fraction),
-        "surface_high": Key("float", 0.97, "n* >= surface_high n0: interior (SPEC §3)", _fraction),
-        "surface_alpha": Key("float", 0.9, "alpha = surface_alpha * abs(F0) (SPEC eq. 10)", _positive),
-        "pressure_gradient": Key("choice", "symmetric", "gradient model: 'symmetric' (P_j + P_i), SPEC eq. 5, the paper's (unstable in the 2D dam break at l0 = a/60, docs/method.md); 'minimum' (P_j - P_min), Koshizuka & Oka (stable there, but 7 % hydrostatic error in 2D)", choices=("symmetric", "minimum")),
-        "free_surface": Key("choice", "particles", "where the PPE puts P = 0: 'particles' (on the free-surface particles, SPEC §3-4, the paper's) or 'mirror' (half a spacing beyond them: a surface particle's pressure is solved, its missing neighbours mirrored at -P; the still tanks stay within 0.4 l0, docs/method.md)", choices=("particles", "mirror")),
-        "gamma": Key("float", 0.01, "weight of the number-density part of the mixed PPE source (SPEC eq. 13)", _gamma),
+        "re_number_density": Key("float", 2.1, "radius of number density, gradient, divergence and free-surface vector, in l0 (docs/method.md eq. 4, 5, 9)", _ratio_radius),
+        "re_laplacian": Key("float", None, "radius of the Laplacian (viscosity and PPE), in l0; default 3.1 in 2D, 2.1 in 3D (docs/method.md eq. 6)"),
+        "surface_low": Key("float", 0.80, "n* <= surface_low n0: free surface (docs/method.md eq. 8)", _fraction),
+        "surface_high": Key("float", 0.97, "n* >= surface_high n0: interior (docs/method.md §3)", _fraction),
+        "surface_alpha": Key("float", 0.9, "alpha = surface_alpha * abs(F0) (docs/method.md eq. 10)", _positive),
+        "pressure_gradient": Key("choice", "symmetric", "gradient model: 'symmetric' (P_j + P_i), docs/method.md eq. 5, the paper's (unstable in the 2D dam break at l0 = a/60, docs/method.md); 'minimum' (P_j - P_min), Koshizuka & Oka (stable there, but 7 % hydrostatic error in 2D)", choices=("symmetric", "minimum")),
+        "free_surface": Key("choice", "particles", "where the PPE puts P = 0: 'particles' (on the free-surface particles, docs/method.md §3-4, the paper's) or 'mirror' (half a spacing beyond them: a surface particle's pressure is solved, its missing neighbours mirrored at -P; the still tanks stay within 0.4 l0, docs/method.md)", choices=("particles", "mirror")),
+        "gamma": Key("float", 0.01, "weight of the number-density part of the mixed PPE source (docs/method.md eq. 13)", _gamma),
         "solver": Key("choice", "mg_cg", "linear solver of the PPE: 'mg_cg' (CG preconditioned by a cell-aggregation multigrid, see method.multigrid_particle_level: 4x fewer iterations than Jacobi-PCG, 2x faster steps in the 3D dam break, docs/performance.md), 'jacobi_cg' (Jacobi-preconditioned CG), 'cg' (no preconditioner)", choices=("mg_cg", "jacobi_cg", "cg")),
         "multigrid_particle_level": Key("choice", "additive", "how the 'mg_cg' preconditioner treats the particle level: 'additive' (a Jacobi term plus the coarse correction, one matrix product per CG iteration) or 'v_cycle' (Jacobi sweeps before and after the coarse correction, three matrix products per iteration, fewer iterations); docs/performance.md has the measurement", choices=("additive", "v_cycle")),
         "matrix_precision": Key("choice", "float32", "storage of the PPE matrix's off-diagonal entries: 'float32' halves the solver's matrix traffic (1.6x faster solve, pressure within 2e-6 of the float64 matrix's, docs/performance.md); vectors, diagonal and sums stay in the run's precision", choices=("float32", "float64")),
@@ -95,22 +95,22 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "reorder_interval": Key("int", 20, "least number of steps between reorderings of particles by cell (memory locality; done when a neighbour list is built); 0: never", _non_negative),
     },
     "walls": {
-        "wall_layers": Key("int", 1, "layers of wall particles (pressure solved) (SPEC §5)", _layers),
-        "dummy_layers": Key("int", 2, "layers of dummy particles (number density only) (SPEC §5)", _layers),
+        "wall_layers": Key("int", 1, "layers of wall particles (pressure solved) (docs/method.md §5)", _layers),
+        "dummy_layers": Key("int", 2, "layers of dummy particles (number density only) (docs/method.md §5)", _layers),
     },
     "time": {
         "dt": Key("float", REQUIRED, "time step [s]", _positive),
         "end_time": Key("float", REQUIRED, "simulated end time [s]", _positive),
-        "output_interval": Key("float", None, "simulated time between particle outputs [s]; default end_time / 20"),
+        "output_interval": Key("float", None, "simulated time between particle outputs [s]; default: the run's end time (--end-time or --steps, else end_time) / 20"),
         "probe_interval": Key("float", None, "simulated time between probe samples [s]; default 10 dt"),
-        "checkpoint_interval": Key("float", None, "simulated time between checkpoints [s]; default end_time / 10"),
+        "checkpoint_interval": Key("float", None, "simulated time between checkpoints [s]; default: the run's end time (--end-time or --steps, else end_time) / 10"),
         "checkpoint_keep": Key("int", 2, "number of most recent checkpoints kept", _positive),
     },
     "tank": {
         "inner_min": Key("vec", REQUIRED, "lower corner of the tank's inside [m]"),
         "inner_max": Key("vec", REQUIRED, "upper corner of the tank's inside [m]; the top is open"),
     },
-    "bend": {  # instead of [tank]: the dam break through a 90° bend (SPEC §6); 3D only
+    "bend": {  # instead of [tank]: the dam break through a 90° bend (docs/bend/README.md); 3D only
         "water_depth": Key("float", REQUIRED, "depth of the water at rest in the reservoir [m]", _positive),
         "reservoir_length": Key("float", 2.39, "reservoir inside along x, the flow direction [m]", _positive),
         "reservoir_width": Key("float", 2.44, "reservoir inside along y [m]", _positive),
@@ -160,6 +160,7 @@ class Case:
     data: dict
     path: str = "<case>"
     overrides: list = field(default_factory=list)
+    derived: set = field(default_factory=set)  # "section.key" filled from other keys, not given
 
     def __getattr__(self, name):
         data = self.__dict__.get("data")
@@ -279,8 +280,8 @@ def validate(raw: dict, path: str = "<case>", overrides=()) -> Case:
         data[name] = [_fill_section(path, f"{name}[{i}]", it, schema, dim) for i, it in enumerate(items)]
         if name in REQUIRED_TABLES and not items and "bend" not in raw:
             raise _err(path, name, f"at least one [[{name}]] block is required")
-    _derived_defaults(data, dim)
-    case = Case(data=data, path=str(path), overrides=list(overrides))
+    derived = _derived_defaults(data, dim)
+    case = Case(data=data, path=str(path), overrides=list(overrides), derived=derived)
     _check_consistency(case)
     return case
 
@@ -310,8 +311,10 @@ def fluid_top(data, dim) -> float:
     return max(tops) - floor if tops else 0.0
 
 
-def _derived_defaults(data, dim):
+def _derived_defaults(data, dim) -> set:
+    """Fill the keys whose default follows other keys; returns their names ("time.output_interval")."""
     phys, meth, tim = data["physics"], data["method"], data["time"]
+    derived = {f"{sec}.{k}" for sec in ("physics", "method", "time") for k, v in data[sec].items() if v is None}
     b = data["bend"]
     if b.get("enabled"):
         if b["channel_wall_height"] is None:
@@ -334,6 +337,15 @@ def _derived_defaults(data, dim):
     if meth["speed_limit"] is None:
         g = math.sqrt(sum(x * x for x in phys["gravity"]))
         meth["speed_limit"] = 4.0 * math.sqrt(2.0 * max(g, 1e-12) * max(fluid_top(data, dim), 1e-12))
+    return derived
+
+
+def run_intervals(case: Case, span: float) -> None:
+    """Output and checkpoint intervals the case file leaves open follow the run's own span
+    (``--end-time`` / ``--steps``), not time.end_time: span / 20 and span / 10."""
+    for key, parts in (("output_interval", 20.0), ("checkpoint_interval", 10.0)):
+        if f"time.{key}" in case.derived and span > 0:
+            case.data["time"][key] = span / parts
 
 
 def _check_consistency(case: Case):
@@ -458,7 +470,8 @@ def load_case(path, overrides=(), spacing: float | None = None) -> Case:
     """Read, override and validate a case file.
 
     ``spacing`` changes l0 and scales dt by the same factor (dt ∝ l0 keeps the Courant number
-    |V| dt / l0 of the original case); radii are in units of l0 and follow.
+    |V| dt / l0 of the original case), unless an override sets time.dt; radii are in units of l0
+    and follow.
     """
     raw = load_raw(path)
     for ov in overrides:
@@ -467,7 +480,9 @@ def load_case(path, overrides=(), spacing: float | None = None) -> Case:
         if not (math.isfinite(spacing) and spacing > 0):
             raise CaseError(f"{path}: [--spacing] must be a finite number > 0, got {spacing}")
         old = raw.get("case", {}).get("spacing")
-        if isinstance(old, (int, float)) and old > 0 and isinstance(raw.get("time", {}).get("dt"), (int, float)):
+        dt_given = any(ov.split("=", 1)[0].strip() == "time.dt" for ov in overrides)  # --set time.dt=...: kept
+        if (isinstance(old, (int, float)) and old > 0 and isinstance(raw.get("time", {}).get("dt"), (int, float))
+                and not dt_given):
             raw["time"]["dt"] = raw["time"]["dt"] * spacing / old
         raw.setdefault("case", {})["spacing"] = spacing
     return validate(raw, path=str(path), overrides=list(overrides))

@@ -1,4 +1,4 @@
-"""Geometry: fluid, wall and dummy particles on the lattice of a case (SPEC §5).
+"""Geometry: fluid, wall and dummy particles on the lattice of a case (docs/method.md §5).
 
 Every particle sits on one lattice, x = inner_min + (i + 1/2) l0 with integer i. A boolean grid
 marks the open space (the tank's inside minus obstacles); solid lattice points get their layer
@@ -111,7 +111,7 @@ def build_tank(case: Case) -> tuple[ParticleSet, Domain]:
 
 
 def bend_boxes(bend: dict) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Open boxes of the bend geometry (SPEC §6): reservoir, first reach with the bend square,
+    """Open boxes of the bend geometry (docs/bend/README.md): reservoir, first reach with the bend square,
     second reach (turning to +y for 'left', -y for 'right'); an open outlet runs on past the end."""
     Lr, Wr, Hr = bend["reservoir_length"], bend["reservoir_width"], bend["reservoir_height"]
     w, zb, r1, r2 = bend["channel_width"], bend["channel_bottom"], bend["reach1"], bend["reach2"]

@@ -1,6 +1,6 @@
 """The initial fluid lattice: square/cubic or close-packed (hexagonal in 2D, FCC in 3D), its
-reference values n0, λ, |F0| (SPEC eqs. 4, 7, 9) and the linear stability of a lattice under the
-paper's pressure gradient (SPEC eq. 5).
+reference values n0, λ, |F0| (docs/method.md eqs. 4, 7, 9) and the linear stability of a lattice under the
+paper's pressure gradient (docs/method.md eq. 5).
 
 Why a second lattice: under uniform pressure P, eq. (5) makes every pair of particles repel with
 a force ∝ P W(r)/r. A square (cubic) lattice is an *unstable* equilibrium of such pair forces:
@@ -28,14 +28,14 @@ FCC_HALF_CUBE = 0.5 * 4.0 ** (1.0 / 3.0)  # 3D: half the FCC cube side / l0 (= i
 class LatticeConstants:
     """n0 and λ of an interior particle of the initial lattice, and |F0| of a flat-top particle."""
 
-    n0: float  # number density at re_number_density (SPEC eq. 4)
+    n0: float  # number density at re_number_density (docs/method.md eq. 4)
     n0_lap: float  # number density at re_laplacian
-    lam: float  # λ at re_laplacian (SPEC eq. 7), in m²
-    f0: float  # |F| of a particle on the flat top of a block (SPEC eq. 9)
+    lam: float  # λ at re_laplacian (docs/method.md eq. 7), in m²
+    f0: float  # |F| of a particle on the flat top of a block (docs/method.md eq. 9)
 
 
 def kernel(r, re):
-    """SPEC eq. (3) on arrays."""
+    """docs/method.md eq. (3) on arrays."""
     return np.where(r < re, re / (0.85 * r + 0.15 * re) - 1.0, 0.0)
 
 
@@ -99,7 +99,7 @@ def close_packed_fill(dim: int, l0: float, lo, hi) -> np.ndarray:
 
 def pair_force_stability(kind: str, dim: int, re: float, k_points: int = 24) -> float:
     """Largest growth rate² of a small displacement wave of the lattice ``kind`` under the pair
-    forces of SPEC eq. (5) at uniform pressure, in units of 2 D P / (ρ n0 l0²): > 0 unstable.
+    forces of docs/method.md eq. (5) at uniform pressure, in units of 2 D P / (ρ n0 l0²): > 0 unstable.
 
     Each neighbour pair pushes with F(r) = W(r)/r along r_ij; a wave u e^{ik·R} of the
     displacements obeys ü = M(k) u, M(k) = Σ_j (1 - cos k·R_j) [F'(r) ê ê + F(r)/r (I - ê ê)]

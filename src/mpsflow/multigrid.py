@@ -1,4 +1,4 @@
-"""Cell-aggregation multigrid: a preconditioner for the PPE's conjugate gradients (SPEC §4 step 3).
+"""Cell-aggregation multigrid: a preconditioner for the PPE's conjugate gradients (docs/method.md §4 step 3).
 
 The aggregates are the cells of the neighbour search, which the step has already built: every
 inner particle of a cell belongs to that cell's aggregate, the prolongation is piecewise constant

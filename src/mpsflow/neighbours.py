@@ -78,7 +78,7 @@ def scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx
     that lie out of reach of i (the same list in the same order; a list build in the 3D benchmark
     75 -> 60 ms). Returns the full count (which
     may exceed capacity: the caller checks). Dummy and lost particles get no list: no stage sums
-    over a dummy's neighbours (dummies only complete the sums of others, SPEC §5), which saves a
+    over a dummy's neighbours (dummies only complete the sums of others, docs/method.md §5), which saves a
     quarter of the search in a typical tank.
     """
     count = 0

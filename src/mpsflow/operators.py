@@ -1,4 +1,4 @@
-"""MPS particle interaction models, per particle (SPEC §2–§4).
+"""MPS particle interaction models, per particle (docs/method.md §2–§4).
 
 Each function computes one particle's value from flat arrays and its entries of the neighbour
 list: the k-th neighbour of i is ``nbr[nbr_base[i] + k * stride]`` for k < ``nbr_count[i]``
@@ -22,7 +22,7 @@ INNER, SURFACE, EXCLUDED = 0, 1, 2
 
 @register_jitable
 def weight(r, re):
-    """SPEC eq. (3): the modified kernel of Zhang & Wan, W = re / (0.85 r + 0.15 re) - 1."""
+    """docs/method.md eq. (3): the modified kernel of Zhang & Wan, W = re / (0.85 r + 0.15 re) - 1."""
     if r >= re:
         return 0.0
     return re / (0.85 * r + 0.15 * re) - 1.0
@@ -30,9 +30,9 @@ def weight(r, re):
 
 @register_jitable
 def viscosity_gravity(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, nu, dt, gx, gy, gz):
-    """SPEC eq. (11): V* = V + dt (nu <lap V> + g) for a fluid particle; walls stay at rest.
+    """docs/method.md eq. (11): V* = V + dt (nu <lap V> + g) for a fluid particle; walls stay at rest.
 
-    ``lap_coef`` = 2D / (n0 λ) of the Laplacian (SPEC eq. 6); walls and dummies count as V = 0
+    ``lap_coef`` = 2D / (n0 λ) of the Laplacian (docs/method.md eq. 6); walls and dummies count as V = 0
     neighbours (no slip).
     """
     if ptype[i] != FLUID:
@@ -63,7 +63,7 @@ def viscosity_gravity(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_l
 
 @register_jitable
 def advance(i, pos, vel, ptype, dt):
-    """SPEC eqs. (12), (15): r + dt V for a fluid particle; walls and dummies stay where they are."""
+    """docs/method.md eqs. (12), (15): r + dt V for a fluid particle; walls and dummies stay where they are."""
     if ptype[i] == FLUID:
         return pos[0, i] + dt * vel[0, i], pos[1, i] + dt * vel[1, i], pos[2, i] + dt * vel[2, i]
     return pos[0, i], pos[1, i], pos[2, i]
@@ -71,7 +71,7 @@ def advance(i, pos, vel, ptype, dt):
 
 @register_jitable
 def corrected_velocity(i, vel_star, ptype, gx, gy, gz, dt_over_rho):
-    """SPEC eq. (14): V^{n+1} = V* - (dt/rho) <grad P^{n+1}> for fluid; walls at rest."""
+    """docs/method.md eq. (14): V^{n+1} = V* - (dt/rho) <grad P^{n+1}> for fluid; walls at rest."""
     if ptype[i] == FLUID:
         return (vel_star[0, i] - dt_over_rho * gx, vel_star[1, i] - dt_over_rho * gy,
                 vel_star[2, i] - dt_over_rho * gz)
@@ -118,7 +118,7 @@ def collision(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restit
 
 @register_jitable
 def number_density_and_asymmetry(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re):
-    """SPEC eq. (4) n_i = Σ W, and the un-normalised asymmetry vector of eq. (9) Σ (r_i - r_j)/r W.
+    """docs/method.md eq. (4) n_i = Σ W, and the un-normalised asymmetry vector of eq. (9) Σ (r_i - r_j)/r W.
 
     All particle types count; lost particles do not.
     """
@@ -149,7 +149,7 @@ def number_density_and_asymmetry(i, pos, ptype, nbr, nbr_base, nbr_count, stride
 
 @register_jitable
 def boundary_condition(ptype_i, n, fx, fy, fz, n0, d_over_n0, low, high, alpha_f0):
-    """SPEC eqs. (8)–(10): the improved free-surface test of Zhang & Wan.
+    """docs/method.md eqs. (8)–(10): the improved free-surface test of Zhang & Wan.
 
     n <= low n0: surface; n >= high n0: inner; between, surface when |F| > alpha |F0|, with
     F = (D / n0) Σ (r_i - r_j)/r W. Dummies and lost particles are not in the PPE.
@@ -181,9 +181,9 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
                  rho, dt, re_lap, lap_coef, n0_lap, col, val):
     """Row i of the PPE A P = b, A = -<lap>, in one pass over i's neighbours.
 
-    Source (SPEC eq. 13, mixed): b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
+    Source (docs/method.md eq. 13, mixed): b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
     <div V>_i = (D/n0) Σ (V_j - V_i)·(r_j - r_i) / |r_j - r_i|² W(re) over all neighbours.
-    Matrix (SPEC eq. 6): A_ii = c Σ_j W_ij(re_lap) over fluid and wall neighbours, A_ij = -c W_ij
+    Matrix (docs/method.md eq. 6): A_ii = c Σ_j W_ij(re_lap) over fluid and wall neighbours, A_ij = -c W_ij
     for inner j (surface neighbours have P = 0 and drop out), c = 2D/(n0 λ), written at the
     addresses of i's neighbour entries. Non-inner rows: b = 0 and the identity (count 0,
     diagonal 1). Returns (b_i, off-diagonal count, A_ii).
@@ -257,7 +257,7 @@ def row_times(i, row_base, row_len, stride, col, val, diag, x):
 
 @register_jitable
 def pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form):
-    """SPEC eq. (5): <grad P>_i = (D/n0) Σ (P_j + P_i) (r_j - r_i) / |r_j - r_i|² W.
+    """docs/method.md eq. (5): <grad P>_i = (D/n0) Σ (P_j + P_i) (r_j - r_i) / |r_j - r_i|² W.
 
     Dummy particles carry no pressure of their own: they enter with P_j = P_i (zero normal
     gradient), so that a complete neighbourhood cancels the P_i part as on the lattice.

@@ -17,7 +17,7 @@ TYPE_NAMES = {FLUID: "fluid", WALL: "wall", DUMMY: "dummy", GHOST: "lost"}
 
 
 def kernel_weight(r: float, re: float) -> float:
-    """SPEC eq. (3): W(r) = re / (0.85 r + 0.15 re) - 1 for r < re (scalar, Python)."""
+    """docs/method.md eq. (3): W(r) = re / (0.85 r + 0.15 re) - 1 for r < re (scalar, Python)."""
     return re / (0.85 * r + 0.15 * re) - 1.0 if r < re else 0.0
 
 
@@ -30,7 +30,7 @@ class ParticleSet:
     pressure: np.ndarray  # (N,)
     number_density: np.ndarray  # (N,)
     ptype: np.ndarray  # (N,) uint8
-    free_surface: np.ndarray  # (N,) uint8: 1 = flagged by the free-surface test (SPEC §3)
+    free_surface: np.ndarray  # (N,) uint8: 1 = flagged by the free-surface test (docs/method.md §3)
     id: np.ndarray  # (N,) int64
 
     @classmethod

@@ -9,7 +9,6 @@ profile time (``surface_velocity_tX.png`` + ``.csv``, Fig. 5).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -44,12 +43,25 @@ def probe_maxima(out: Path) -> dict[str, float]:
     return {name: float(np.nanmax(rows[:, k])) for k, name in enumerate(head) if k > 0}
 
 
-def plot_probes(out: Path, figdir: Path) -> list[Path]:
+def pressure_probe_names(case) -> set[str]:
+    """Names of the case's pressure probes (the other probes.csv columns are level gauges)."""
+    return {p["name"] for p in case.pressure_probe}
+
+
+def probe_columns(head: list[str], case) -> tuple[list[int], list[int]]:
+    """Columns of probes.csv that are pressure probes and level gauges, by the case's kind of
+    each probe (``[[pressure_probe]]`` / ``[[level_gauge]]``), whatever its name."""
+    kinds = pressure_probe_names(case)
+    gauges = {g["name"] for g in case.level_gauge}
+    return ([k for k, n in enumerate(head) if k > 0 and n in kinds],
+            [k for k, n in enumerate(head) if k > 0 and n in gauges])
+
+
+def plot_probes(out: Path, figdir: Path, case) -> list[Path]:
     plt = _plt()
     head, rows = _read_csv(out / "probes.csv")
     made = []
-    pressure = [k for k, n in enumerate(head) if k > 0 and not n.startswith("h_")]
-    levels = [k for k, n in enumerate(head) if k > 0 and n.startswith("h_")]
+    pressure, levels = probe_columns(head, case)
     fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for k in pressure:
         axs[0].plot(rows[:, 0], rows[:, k], lw=0.8, label=head[k])
@@ -151,15 +163,10 @@ def plot_run(out, figdir=None) -> list[Path]:
     case = load_case(out / "case.toml")
     made = []
     if (out / "probes.csv").exists():
-        made += plot_probes(out, figdir)
+        made += plot_probes(out, figdir, case)
     if case.bend.get("enabled") and (out / "centreline_profiles.csv").exists():
         made += plot_bend(out, figdir, case)
-    summary = out / "summary.json"
-    if summary.exists() and made:
-        s = json.loads(summary.read_text())
-        s["figures"] = [str(p.relative_to(out)) if p.is_relative_to(out) else str(p) for p in made]
-        atomic_write(summary, json.dumps(s, indent=2) + "\n")
-    return made
+    return made  # the run's own files (summary.json included) are left as the run wrote them
 
 
 def plot_maxima_comparison(dirs, png: Path) -> str:
@@ -174,7 +181,7 @@ def plot_maxima_comparison(dirs, png: Path) -> str:
         case = load_case(d / "case.toml")
         label = f"{case.bend['water_depth']:g} m" if case.bend.get("enabled") else case.case["name"]
         runs.append((label, probe_maxima(d)))
-    names = [n for n in runs[0][1] if not n.startswith("h_")]
+    names = [n for n in runs[0][1] if n in pressure_probe_names(load_case(Path(dirs[0]) / "case.toml"))]
     fig, ax = plt.subplots(figsize=(10, 3.8))
     width = 0.8 / len(runs)
     for k, (label, mx) in enumerate(runs):

@@ -1,4 +1,4 @@
-"""The pressure Poisson equation solve: preconditioned conjugate gradients (SPEC §4 step 3).
+"""The pressure Poisson equation solve: preconditioned conjugate gradients (docs/method.md §4 step 3).
 
 A = -<lap> restricted to the inner particles is symmetric positive definite (surface particles
 are Dirichlet P = 0 rows, dummies identity rows), so CG applies. The algorithm is written once

@@ -1,6 +1,6 @@
 """Probes: pressure at points and water level at gauges, sampled from the particles on the host.
 
-* Pressure probe: the kernel-weighted mean (SPEC eq. 3 kernel, radius ``radius`` l0, default
+* Pressure probe: the kernel-weighted mean (docs/method.md eq. 3 kernel, radius ``radius`` l0, default
   2.1 l0) of the pressures of fluid and wall particles around the point; 0 when none is near.
 * Level gauge: the highest fluid particle within a horizontal radius (default 1 l0) of the gauge,
   plus l0/2 (a particle stands for the cell around it); isolated spray (n < n0/2) is ignored;

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, checkpoint
-from .config import Case, CaseError, load_case
+from .config import Case, CaseError, load_case, run_intervals
 from .geometry import build_particles
 from .output import RunWriter, atomic_write
 from .outdir import RunError, prepare as prepare_out_dir
@@ -143,7 +143,12 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
     device, precision = device or "cpu", precision or "float64"
     backend = make_backend(device, precision)
     particles, domain = build_particles(case)  # validates the geometry before anything is written
+    dt = case.time["dt"]
+    if steps is None:
+        t_end = end_time if end_time is not None else case.time["end_time"]
+        steps = int(math.floor(t_end / dt + 0.5))
     if not resume:
+        run_intervals(case, steps * dt)  # written into case.toml: a resumed run keeps them
         prepare_out_dir(out, overwrite)
         atomic_write(out / "case.toml", f"# case as run (from {case.path}; overrides: {case.overrides})\n" + case.to_toml())
     counts = particles.counts()
@@ -159,10 +164,6 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
     log(f"{case.case['name']}: {counts['fluid']:,} fluid, {counts['wall']:,} wall, {counts['dummy']:,} dummy, "
         f"{counts['total']:,} total particles (l0 = {case.l0:g} m)")
     writer = RunWriter(out)
-    dt = case.time["dt"]
-    if steps is None:
-        t_end = end_time if end_time is not None else case.time["end_time"]
-        steps = int(math.floor(t_end / dt + 0.5))
     if steps == 0 and not resume:
         writer.write_summary(summary)
         return summary

@@ -1,4 +1,4 @@
-"""The semi-implicit MPS time step (SPEC §4) as a short list of named physical stages.
+"""The semi-implicit MPS time step (docs/method.md §4) as a short list of named physical stages.
 
     step():
         build_neighbours()                  one cell list + neighbour list per step, at r^n
@@ -69,7 +69,7 @@ class Parameters:
     restitution: float
     courant_max: float
     reorder_interval: int
-    gradient_form: int  # 0: (P_j + P_i) SPEC eq. 5; 1: (P_j - P_min)
+    gradient_form: int  # 0: (P_j + P_i) docs/method.md eq. 5; 1: (P_j - P_min)
     matrix_dtype: str = "float32"  # storage of the PPE off-diagonal entries
     solver: str = "mg_cg"  # mg_cg, jacobi_cg or cg
     mg_particle_level: str = "additive"  # additive or v_cycle (solver mg_cg)

@@ -1,4 +1,4 @@
-"""``mpsflow validate``: the validation suite (SPEC §7 and the bend case, SPEC §6) and its report.
+"""``mpsflow validate``: the validation suite (docs/validation/README.md and the bend case, docs/bend/README.md) and its report.
 
 Each check runs its cases, measures, compares with its reference (the data of ``shared/data``
 copied into ``mpsflow/refdata``, or a closed-form solution), draws the result against the
@@ -54,7 +54,7 @@ MODES = {
 #: What each mode takes on the 2-core development machine (measured, see docs/validation).
 MODE_TIME = {"quick": "about 5 minutes", "full": "about 25 minutes"}
 
-#: The paper's readings of the bend case (SPEC §6), listed beside the measured values.
+#: The paper's readings of the bend case (docs/bend/README.md), listed beside the measured values.
 PAPER_BEND = {
     3.0: "the front passes the bend; the highest level near x = 6.7 m (blocking by the bend)",
     5.0: "two peaks, up- and downstream of the bend; backflow at the channel end and at the bend",
@@ -199,11 +199,11 @@ class Suite:
             metrics += still_water(paper, "the paper's P = 0 on the surface particles: ", judged=False)
         return {"title": f"Hydrostatic pressure, still tank, {dim}D",
                 "settings": {"case": f"cases/hydrostatic_{dim}d.toml", "l0": l0, "dt": case.time["dt"],
-                             "t_end": s["t_end"], "particles": r["n_start"],
+                             "t_end": s["t_end"], "particles": r["particles"],
                              "fluid_lattice": case.data["case"]["fluid_lattice"], "free_surface": surface},
                 "metrics": metrics, "figures": figs,
                 "notes": "Pressure of every fluid particle deeper than 3 l0, averaged over the last "
-                         f"{s['t_avg']:g} s, against ρ g (H − z) (shared/data/hydrostatic_check.csv states the formula). "
+                         f"{s['t_avg']:g} s, against ρ g (H − z) (refdata/hydrostatic_check.csv states the formula). "
                          "H: the top fluid layer plus half a layer spacing. The fluid starts on the close-packed "
                          "lattice (hexagonal / FCC): the square one is an unstable equilibrium of the pressure "
                          "gradient and shears within 0.1–0.3 s (docs/method.md). The displacement target (≤ 0.5 l0 "
@@ -317,7 +317,8 @@ class Suite:
 
     def dambreak_2d(self) -> dict:
         from .plot import _plt
-        from .validation import koshizuka_oka, martin_moyce, residual_height_reference, rms_relative_error
+        from .validation import (FRONT_RMS_TOLERANCE, koshizuka_oka, martin_moyce, residual_height_reference,
+                                 rms_relative_error)
 
         s = self.settings["dambreak_2d"]
         a = 0.15
@@ -329,10 +330,10 @@ class Suite:
         keep = (t_h <= tn[-1]) & (t_h > 0)
         front = T <= 3.0 + 1e-9
         metrics = [metric(f"front RMS relative error vs Martin & Moyce a = {w:g} in (T ≤ 3)",
-                          rms_relative_error(T[front], Z[front], t, z), "", 0.10,
+                          rms_relative_error(T[front], Z[front], t, z), "", FRONT_RMS_TOLERANCE,
                           reference="martin_moyce_1952_surge_front_pysph.csv") for w, (t, z) in mm.items()]
         metrics.append(metric("front RMS relative error vs Koshizuka & Oka (T ≤ 3)",
-                              rms_relative_error(T[front], Z[front], *ko), "", 0.10,
+                              rms_relative_error(T[front], Z[front], *ko), "", FRONT_RMS_TOLERANCE,
                               reference="koshizuka_oka_1996_surge_front_pysph.csv"))
         metrics.append(metric(f"residual column height RMS relative error (t √(g/a) ≤ {t_h[keep].max():g})",
                               rms_relative_error(tn, H, t_h[keep], h_ref[keep]), "", 0.10,
@@ -601,10 +602,10 @@ class Suite:
             rising = [n for n in wet if all(m2[n] >= m1[n] for m1, m2 in zip(mx, mx[1:]))]
             metrics.append(metric("share of wet wall probes whose maximum grows with the depth", len(rising) / max(len(wet), 1),
                                   "", 1.0, compare=">=", reference="paper Fig. 7: higher level, higher pressure"))
-        return {"title": "The 90° bend (SPEC §6) at coarse spacing: centreline profiles, front, probe maxima",
+        return {"title": "The 90° bend (docs/bend/README.md) at coarse spacing: centreline profiles, front, probe maxima",
                 "settings": {"depths_l0": s["depths"], "end_time": s["end_time"], "profile_times": s["profile_times"]},
                 "metrics": metrics, "figures": figs, "details": details,
-                "notes": "Coarse spacing: compare shapes and times, not decimals. The paper's readings (SPEC §6) "
+                "notes": "Coarse spacing: compare shapes and times, not decimals. The paper's readings (docs/bend/README.md) "
                          "are listed beside the measured positions; no experimental bend data is public "
                          "(shared/data/README.md), so only mass conservation and the growth of the pressure "
                          "maxima with depth carry a tolerance."}

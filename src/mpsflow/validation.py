@@ -7,6 +7,10 @@ import numpy as np
 from .particles import FLUID, ParticleSet
 from .refdata import load
 
+#: RMS relative error allowed for the 2D dam-break front (Martin & Moyce, Koshizuka & Oka, T <= 3):
+#: the report's tolerance, used by the tests too (issue 2's target).
+FRONT_RMS_TOLERANCE = 0.10
+
 
 def surge_front(p: ParticleSet, dim: int, floor: float, l0: float, layer: float = 4.0) -> float:
     """Leading edge along +x of the fluid within ``layer`` l0 of the floor: max x + l0/2."""
@@ -92,7 +96,7 @@ def residual_height_reference() -> tuple[np.ndarray, np.ndarray]:
 
 
 def ritter_depth(x, t: float, h0: float, g: float = 9.81) -> np.ndarray:
-    """Ritter (1892) dry-bed depth h(x, t), dam at x = 0 (SPEC §7; shared/data README)."""
+    """Ritter (1892) dry-bed depth h(x, t), dam at x = 0 (docs/validation/README.md; refdata/README.md)."""
     x = np.asarray(x, dtype=float)
     c0 = np.sqrt(g * h0)
     h = (2.0 * c0 - x / t) ** 2 / (9.0 * g)
@@ -234,7 +238,8 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
     Returns the fluid particles deeper than 3 l0 (``depth``, ``pressure``, ``reference`` =
     rho g (H - z), H from :func:`surface_height`), their mean relative pressure error ``error``, every fluid particle's
     displacement in l0 (``displacement``) with its starting depth below H in l0 (``start_depth``)
-    and the particle counts before and after."""
+    and the active fluid particles before and after (``fluid_start``, ``fluid_end``; ``lost``
+    those taken out)."""
     from .run import make_simulation
 
     sim = make_simulation(case, device, precision)
@@ -242,8 +247,7 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
     order0 = np.argsort(p0.id)  # creation (id) order
     pos0 = p0.pos[:, order0].copy()
     H = surface_height(pos0[case.dim - 1, p0.ptype[order0] == FLUID])
-    n_start = sim.particles.n
-    acc, cnt = np.zeros(n_start), 0
+    acc, cnt = np.zeros(sim.particles.n), 0
     while sim.time < t_end - 1e-9:
         st = sim.step()
         if check is not None:
@@ -263,4 +267,5 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
     return {"error": float(np.mean(np.abs(pm - ref) / ref)), "depth": H - pos[up, deep], "pressure": pm,
             "reference": ref, "displacement": np.sqrt(((pos - pos0) ** 2).sum(axis=0))[fl] / case.l0,
             "start_depth": (H - pos0[up, fl]) / case.l0,
-            "n_start": n_start, "n_end": p.n, "lost": sim.last.lost_particles, "H": H}
+            "particles": p.n, "fluid_start": int((p0.ptype == FLUID).sum()), "fluid_end": int(fl.sum()),
+            "lost": sim.last.lost_particles, "H": H}
