@@ -1,8 +1,8 @@
 """Whatever a user types: no traceback, exit 0/2/3/4, and nothing written on exit 2 (issue 16.3).
 
 Hypothesis draws `mpsflow run` flag combinations and small mutations of a small case file; each
-example runs in-process (an exception escaping ``main`` is a traceback) on a 2D still tank of a
-few hundred particles and at most a few steps.
+example runs in-process (an exception escaping ``main`` is a traceback) on the 2D still tank of
+conftest.TINY_CASE (about 150 particles).
 """
 
 import io
@@ -15,23 +15,8 @@ from hypothesis import strategies as st
 
 from mpsflow.cli import main
 
-CASE = """
-[case]
-dimension = 2
-spacing = 0.02
-[time]
-dt = 0.002
-end_time = 0.004
-[tank]
-inner_min = [0.0, 0.0]
-inner_max = [0.3, 0.3]
-[[fluid]]
-min = [0.0, 0.0]
-max = [0.2, 0.12]
-[[pressure_probe]]
-name = "p"
-position = [0.1, 0.02]
-"""
+from conftest import TINY_CASE as CASE
+
 
 # (search, replacement) pairs a user might get wrong; None keeps the case as it is
 MUTATIONS = [
@@ -43,13 +28,13 @@ MUTATIONS = [
     ("spacing = 0.02", "spacing = 1e-5"),  # far more particles than memory allows
     ("dt = 0.002", "dt = 0.5"),
     ("dt = 0.002", "dt = nan"),
-    ("end_time = 0.004", "end_time = -1"),
+    ("end_time = 1.0", "end_time = -1"),
     ("inner_max = [0.3, 0.3]", "inner_max = [0.3]"),
     ("inner_max = [0.3, 0.3]", "inner_max = [0.01, 0.3]"),
     ("max = [0.2, 0.12]", "max = [0.5, 0.12]"),
     ("max = [0.2, 0.12]", "max = [0.0, 0.12]"),
     ("[[fluid]]", "[fluid]"),
-    ("position = [0.1, 0.02]", "position = [9.0, 0.02]"),
+    ("position = [0.3, 0.02]", "position = [9.0, 0.02]"),
     ("[time]", "[time]\nbogus = 1"),
     ("[[pressure_probe]]", "[method]\nsolver = \"lu\"\n[[pressure_probe]]"),
     ("[[pressure_probe]]", "[method]\ngamma = 3.0\n[[pressure_probe]]"),
@@ -91,6 +76,7 @@ def _restore_threads():
 def test_run_never_shows_a_traceback(tmp_path_factory, mutation, flags, overwrite, resume):
     root = tmp_path_factory.mktemp("prop")
     text = CASE if mutation is None else CASE.replace(*mutation)
+    assert mutation is None or text != CASE  # the mutation took effect
     case = root / "case.toml"
     case.write_text(text)
     out = root / "out"

@@ -10,26 +10,7 @@ from mpsflow.cli import main
 from mpsflow.config import load_case
 from mpsflow.plot import probe_columns
 
-CASE = """
-[case]
-dimension = 2
-spacing = 0.02
-[time]
-dt = 0.002
-end_time = 1.0
-[tank]
-inner_min = [0.0, 0.0]
-inner_max = [0.3, 0.3]
-[[fluid]]
-min = [0.0, 0.0]
-max = [0.2, 0.12]
-[[pressure_probe]]
-name = "h_wall"
-position = [0.3, 0.02]
-[[level_gauge]]
-name = "level"
-position = [0.1]
-"""
+from conftest import TINY_CASE as CASE
 
 
 @pytest.fixture
