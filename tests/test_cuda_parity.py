@@ -19,8 +19,8 @@ import numba.cuda  # noqa: F401  (numba-cuda is in the test extra: a missing one
 HELPER = Path(__file__).parent / "helpers" / "cuda_parity.py"
 
 
-def _run(*args):
-    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
+def _run(*args, env_extra=None):
+    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", **(env_extra or {}))
     r = subprocess.run([sys.executable, str(HELPER), *map(str, args)], env=env,
                        capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -55,6 +55,34 @@ def test_cuda_simulator_multigrid_matches_cpu(dim, solver):
     assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
 
 
+def test_cuda_simulator_with_the_gpu_configuration_matches_cpu():
+    """The real GPU's launch configuration in the simulator (MPSFLOW_SIM_GPU_CONFIG=1): 256 threads
+    per block, a 1024-thread scan, shared-memory block reductions in the PCG dot products and maxima;
+    and a neighbour list started too narrow (MPSFLOW_LIST_WIDTH_FACTOR=0.3) that must regrow.
+    The simulator's barriers are slow (a PCG iteration takes seconds in 256-thread blocks), so
+    this is one step of the tiny 2D case in one block, its idle threads included; the reductions
+    across several 256-thread blocks are checked on their own below."""
+    d = _run(2, 1, env_extra={"MPSFLOW_SIM_GPU_CONFIG": "1", "MPSFLOW_LIST_WIDTH_FACTOR": "0.3"})
+    print(d)
+    assert d["threads_per_block"] == 256 and d["scan_threads"] == 1024 and d["shared_memory_reductions"]
+    assert d["particles"] < 256  # one block, with idle threads
+    assert d["list_regrowths"] >= 1
+    assert d["types_equal"]
+    assert d["ppe_iterations_cuda"] == d["ppe_iterations_cpu"]
+    assert d["max_abs_pos"] <= 1e-9
+    assert d["max_abs_vel"] <= 1e-7
+    assert d["p_scale"] > 10.0
+    assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
+
+
+def test_cuda_simulator_default_configuration():
+    """Without the switch the simulator keeps its small blocks and plain atomics, and the list its
+    width (no regrowth in the tiny case): the GPU-configuration test above really changes both."""
+    d = _run(2, 1)
+    assert d["threads_per_block"] == 32 and not d["shared_memory_reductions"]
+    assert d["list_regrowths"] == 0
+
+
 def test_cuda_simulator_float32_close_to_cpu():
     d = _run(2, 2, "float32")
     print(d)
@@ -63,9 +91,12 @@ def test_cuda_simulator_float32_close_to_cpu():
     assert d["max_abs_p"] <= 1e-3 * d["p_scale"]
 
 
-def test_shared_memory_block_reductions():
-    """Real GPUs reduce in shared memory (the simulator's runs use plain atomics, faster there)."""
-    d = _run("reductions")
+@pytest.mark.parametrize("gpu_config", ["0", "1"])
+def test_shared_memory_block_reductions(gpu_config):
+    """Real GPUs reduce in shared memory (the simulator's runs use plain atomics, faster there):
+    three blocks of 32 threads, and (MPSFLOW_SIM_GPU_CONFIG=1) three of the GPU's 256."""
+    d = _run("reductions", env_extra={"MPSFLOW_SIM_GPU_CONFIG": gpu_config})
+    assert d["threads_per_block"] == (256 if gpu_config == "1" else 32) and d["blocks"] == 3
     assert d["sum_error"] < 1e-12 and d["max_error"] == 0.0
 
 

@@ -28,8 +28,14 @@ from .multigrid import CellMultigrid
 from .pressure import solve_pcg, solve_pcg_preconditioned
 
 SIM = os.environ.get("NUMBA_ENABLE_CUDASIM", "0") == "1"
-TPB = 32 if SIM else 256  # threads per block (the simulator runs each thread as a Python thread)
-SCAN_THREADS = 32 if SIM else 1024
+# The simulator runs each thread as a Python thread: it uses small blocks and plain atomics unless
+# MPSFLOW_SIM_GPU_CONFIG=1 asks it for a real GPU's block sizes and shared-memory reductions (tests).
+GPU_CONFIG = not SIM or os.environ.get("MPSFLOW_SIM_GPU_CONFIG", "0") == "1"
+TPB = 256 if GPU_CONFIG else 32  # threads per block
+SCAN_THREADS = 1024 if GPU_CONFIG else 32
+# The neighbour-list width per particle, as a multiple of the lattice neighbours in the search
+# radius; a list that overflows regrows (build_neighbours). MPSFLOW_LIST_WIDTH_FACTOR sets it (tests).
+LIST_WIDTH_FACTOR = float(os.environ.get("MPSFLOW_LIST_WIDTH_FACTOR", "1.6"))
 
 
 def _blocks(n):
@@ -82,8 +88,8 @@ def max_atomic(value, out, slot):
 
 
 # The simulator runs threads as Python threads: its barriers are slow, its atomics fast.
-_block_sum = sum_atomic if SIM else block_sum_shared
-_block_max = max_atomic if SIM else block_max_shared
+_block_sum = block_sum_shared if GPU_CONFIG else sum_atomic
+_block_max = block_max_shared if GPU_CONFIG else max_atomic
 
 
 # ---------------------------------------------------------------- neighbour search
@@ -677,7 +683,8 @@ class CudaBackend:
         # capacity: lattice neighbours within the search radius, with room for compression
         r = params.search_radius / params.l0
         lattice = (4.0 / 3.0 * math.pi * r**3) if params.dim == 3 else math.pi * r * r
-        s.capacity = int(lattice * 1.6) + 8
+        s.capacity = max(1, int(lattice * LIST_WIDTH_FACTOR) + (8 if LIST_WIDTH_FACTOR >= 1.0 else 0))
+        s.list_regrowths = 0
         self._alloc_lists(s)
         s.have_sort = False
         return s
@@ -722,6 +729,7 @@ class CudaBackend:
             if need == 0:
                 break
             s.capacity = int(need * 1.25) + 4
+            s.list_regrowths += 1
             self._alloc_lists(s)
         if getattr(s, "pos_build", None) is None or s.pos_build.shape != pos.shape:
             s.pos_build = cuda.device_array_like(pos)

@@ -10,6 +10,7 @@ import sys
 import numpy as np
 from numba import cuda
 
+from mpsflow import backend_cuda
 from mpsflow.backend_cuda import TPB, block_max_shared, block_sum_shared
 from mpsflow.config import validate
 from mpsflow.run import make_simulation
@@ -80,8 +81,13 @@ def compare(dim, steps, precision, solver="jacobi_cg"):
         o = np.argsort(p.id)
         results[device] = (p.pos[:, o], p.vel[:, o], p.pressure[o], p.ptype[o], its, sim.backend.name,
                            p.free_surface[o])
+        if device == "cuda":
+            out["list_regrowths"] = sim.state.list_regrowths
+            out["list_width"] = sim.state.capacity
     (pc, vc, prc, tc, itc, _, fc), (pg, vg, prg, tg, itg, name, fg) = results["cpu"], results["cuda"]
-    out = {
+    out |= {
+        "threads_per_block": backend_cuda.TPB, "scan_threads": backend_cuda.SCAN_THREADS,
+        "shared_memory_reductions": backend_cuda._block_sum is block_sum_shared,
         "particles": int(pc.shape[1]), "steps": steps, "backend": name, "precision": precision, "solver": solver,
         "max_abs_pos": float(np.abs(pc - pg).max()), "max_abs_vel": float(np.abs(vc - vg).max()),
         "max_abs_p": float(np.abs(prc - prg).max()), "p_scale": float(np.abs(prc).max()),
@@ -106,7 +112,7 @@ def check_block_reductions():
     out = cuda.to_device(np.zeros(2))
     _reduce_kernel[3, TPB](cuda.to_device(x), out)
     s, m = out.copy_to_host()
-    return {"sum_error": abs(s - x.sum()), "max_error": abs(m - x.max())}
+    return {"sum_error": abs(s - x.sum()), "max_error": abs(m - x.max()), "threads_per_block": TPB, "blocks": 3}
 
 
 if __name__ == "__main__":
