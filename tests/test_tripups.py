@@ -57,3 +57,45 @@ def test_suite_passes_outside_the_repository_root(tmp_path):
                         os.path.join(tests, "test_config.py"), os.path.join(tests, "test_neighbours.py")],
                        cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-2000:]
+
+
+def test_a_run_shares_the_cores_with_other_stepping_runs(tmp_path, monkeypatch):
+    """Two runs at once (issue 16 item 13): a stepping run takes cores ÷ (stepping runs) threads,
+    counting other processes whose heartbeat in the registry is fresh; a stale heartbeat or a
+    dead process does not count (and a dead one's file is removed); a user's --threads is kept.
+    The speed is measured in benchmarks/concurrent_runs.py."""
+    import time
+
+    import numba
+
+    from mpsflow import threads
+
+    monkeypatch.setenv("MPSFLOW_RUN_REGISTRY", str(tmp_path))
+    share = threads.ThreadShare()
+    share.enabled = True
+    share.cores = 2
+    other = tmp_path / str(os.getppid())  # a live process
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    gone = tmp_path / str(dead.pid)
+    gone.touch()
+    assert share.others() == 0 and not gone.exists()  # dead: not counted, removed
+    before = numba.get_num_threads()
+    try:
+        other.touch()
+        share._next = 0.0
+        share.adapt()
+        assert numba.get_num_threads() == 1 and share.others() == 1
+        assert (tmp_path / str(os.getpid())).exists()  # its own heartbeat
+        old = time.time() - 2 * threads.ALIVE_S
+        os.utime(other, (old, old))  # stale: an idle process
+        share._next = 0.0
+        share.adapt()
+        assert numba.get_num_threads() == 2 and [n for _, n in share.changes] == [1, 2]
+        share.fix()
+        other.touch()
+        share._next = 0.0
+        share.adapt()
+        assert numba.get_num_threads() == 2  # the user's choice is kept
+    finally:
+        numba.set_num_threads(before)

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, checkpoint
+from .threads import SHARE as thread_share
 from .config import Case, CaseError, load_case, run_intervals
 from .geometry import build_particles
 from .output import RunWriter, atomic_write
@@ -44,6 +45,24 @@ def cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
+
+
+def git_commit() -> str | None:
+    """The commit of mpsflow's own checkout (with ``+`` when it has changes), or None when it is
+    not run from a git checkout (an installed copy)."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True, text=True,
+                              timeout=5)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if head.returncode != 0:
+        return None
+    return head.stdout.strip() + ("+" if dirty.stdout.strip() else "")
 
 
 def machine_info() -> dict:
@@ -130,6 +149,8 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
 
     if threads:
         numba.set_num_threads(int(threads))
+        thread_share.fix()
+    changes_before = len(thread_share.changes)
     out = Path(out)
     restored = None
     if resume:
@@ -298,6 +319,7 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
         "ppe_iterations_mean": float(np.mean(iters)) if iters else None,
         "ppe_iterations_max": int(np.max(iters)) if iters else None,
         "lost_particles": sim.last.lost_particles,
+        "thread_changes": [{"wall_s": t, "threads": n} for t, n in thread_share.changes[changes_before:]],
         "stage_share": {s: sim.stage_seconds[s] / total_stage for s in STAGES},
     })
     writer.write_probes()

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import threads
 from .config import Case
 from .geometry import Domain
 from .neighbours import CellGrid
@@ -161,6 +162,8 @@ class Simulation:
     def step(self) -> StepStats:
         """Advance one time step dt; returns its statistics."""
         st = StepStats(step=self.step_count + 1, time=(self.step_count + 1) * self.params.dt)
+        if self.backend.name == "cpu":
+            threads.SHARE.adapt()  # share the cores with other stepping runs
         self._timed("neighbours", self.build_neighbours, st)
         self._timed("viscosity", self.viscosity_and_gravity)
         self._timed("predict", self.predict_positions, st)
