@@ -52,7 +52,7 @@ def main() -> None:
     if a.child:
         print(json.dumps(measure(a.case, a.warmup, a.steps, a.spacing, a.set)))
         return
-    from mpsflow.run import machine_info
+    from mpsflow.run import git_commit, machine_info
 
     def child(t, sets):
         env = dict(os.environ, NUMBA_NUM_THREADS=str(t))
@@ -83,7 +83,8 @@ def main() -> None:
         if a.ab:
             ab.append(median(variant, f"threads={t} with {a.ab}"))
     doc = {"benchmark": "step_cost", "case": a.case, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-           "machine": machine_info(), "overrides": a.set, "results": results}
+           "command": "python benchmarks/step_cost.py " + " ".join(sys.argv[1:]),
+           "commit": git_commit(), "machine": machine_info(), "overrides": a.set, "results": results}
     if a.ab:
         doc["ab"] = {"override": a.ab, "results": ab}
     Path(a.json).parent.mkdir(parents=True, exist_ok=True)

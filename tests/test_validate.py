@@ -26,9 +26,26 @@ def test_self_convergence_recovers_a_known_order():
     exact = 1 + T ** 2 / 2
     hs = [0.04, 0.02, 0.01]
     hist = [(T, exact + 3.0 * h ** 1.5 * np.sin(T)) for h in hs]
-    sc = self_convergence(np.linspace(0.2, 3, 50), hist, ratio=2.0)
+    sc = self_convergence(np.linspace(0.2, 3, 50), hist, ratio=2.0, resolution=0.01)
     assert abs(sc["observed_order"] - 1.5) < 1e-6
     assert sc["differences"][1] < sc["differences"][0]
+    # the Richardson estimate is the exact history here: each error is the run's own error term
+    for h, e in zip(hs, sc["errors"]):
+        T_g = np.linspace(0.2, 3, 50)
+        assert e == pytest.approx(np.sqrt(np.mean((3.0 * h ** 1.5 * np.sin(T_g)) ** 2)), rel=1e-4)  # interpolation
+    assert sc["resolved"] and sc["passed"]
+
+
+def test_self_convergence_fails_a_diverging_or_unresolved_sequence():
+    """The rule of the convergence check (issue 16 item 7): differences that grow (p < 0) fail;
+    differences that fall but are below what a run can resolve fail too (spacings too close)."""
+    T = np.linspace(0, 3, 200)
+    grow = [(T, 1 + T + 3.0 * h ** -0.5 * 1e-3 * np.sin(T)) for h in (0.04, 0.02, 0.01)]
+    sc = self_convergence(np.linspace(0.2, 3, 50), grow, ratio=2.0, resolution=1e-4)
+    assert sc["observed_order"] < 0 and sc["errors"] is None and not sc["passed"]
+    tiny = [(T, 1 + T + 1e-4 * h * np.sin(T)) for h in (0.04, 0.02, 0.01)]
+    sc = self_convergence(np.linspace(0.2, 3, 50), tiny, ratio=2.0, resolution=1.0 / 15)
+    assert sc["observed_order"] == pytest.approx(1.0) and not sc["resolved"] and not sc["passed"]
 
 
 def test_residual_height_reference_is_the_jaxsph_column():
@@ -109,7 +126,7 @@ def test_convergence_check_reports_an_unstable_spacing_and_goes_on(tmp_path, mon
     monkeypatch.chdir(cases_dir.parent)
     suite = Suite(tmp_path, "quick")
 
-    def fake(name, a, divisions, T_end):
+    def fake(name, a, divisions, T_end, dt_power=1):
         if name == "dambreak_2d" and divisions == suite.settings["convergence"]["divisions_2d"][-1]:
             raise Unstable("step 9 (t = 0.1 s): speed 13 m/s above method.speed_limit")
         T = np.linspace(0, T_end, 100)
@@ -122,6 +139,10 @@ def test_convergence_check_reports_an_unstable_spacing_and_goes_on(tmp_path, mon
     assert by["2D front: every spacing ran to the end"]["passed"] is False
     order = next(m for n, m in by.items() if n.startswith("3D front: observed order"))
     assert abs(order["value"] - 1.0) < 1e-6  # differences ~ 1/divisions: first order
+    assert order["passed"] and by["3D front: the error against the Richardson estimate falls with l0 (1 = yes)"]["passed"]
+    # but these differences (0.5 l0 amplitude) are below the front's resolution: not shown, not passed
+    resolved = next(m for n, m in by.items() if n.startswith("3D front: RMS |Z(a/8) − Z(a/16)|"))
+    assert resolved["value"] < 1.0 and resolved["passed"] is False
     assert (tmp_path / rec["figures"][0]).stat().st_size > 5000
 
 

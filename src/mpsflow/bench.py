@@ -121,7 +121,7 @@ def add_arguments(ap):
 def run_bench(args) -> int:
     from .backends import cuda_available
     from .config import CaseError, load_case
-    from .run import machine_info
+    from .run import git_commit, machine_info
 
     try:
         if args.steps < 1 or args.warmup < 0:
@@ -146,7 +146,7 @@ def run_bench(args) -> int:
     text = table(rows)
     print(text)
     doc = {"case": args.case, "spacing": args.spacing, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-           "machine": machine_info(), "paper": PAPER, "results": rows, "markdown": text}
+           "command": "mpsflow " + " ".join(sys.argv[1:]), "commit": git_commit(), "machine": machine_info(), "paper": PAPER, "results": rows, "markdown": text}
     if args.json:
         with open(args.json, "w") as f:
             json.dump(doc, f, indent=2)

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .run import git_commit
 from .output import atomic_write
 
 #: Settings of the two modes. Spacings of the dam breaks are given as divisions of the column
@@ -35,8 +36,8 @@ MODES = {
                            "divisions_3d": [18, 24], "t_3d": 0.0075},
         "dambreak_2d": {"divisions": 30, "T_end": 4.5},
         "ritter": {"spacing": 0.01, "times": [0.5, 0.625, 0.75, 0.875, 1.0]},
-        "convergence": {"divisions_2d": [20, 30, 45], "T_end_2d": 3.0,
-                        "divisions_3d": [8, 12, 18], "T_end_3d": 1.5},
+        "convergence": {"divisions_2d": [15, 30, 60], "T_end_2d": 3.0,
+                        "divisions_3d": [8, 16, 32], "T_end_3d": 1.5},
         "bend": {"depths": {"0.58": 0.058}, "end_time": 4.0, "profile_times": [3.0]},
     },
     "full": {
@@ -45,14 +46,15 @@ MODES = {
                            "divisions_3d": [24, 36], "t_3d": 0.0075},
         "dambreak_2d": {"divisions": 45, "T_end": 4.5},
         "ritter": {"spacing": 0.005, "times": [0.5, 0.625, 0.75, 0.875, 1.0]},
-        "convergence": {"divisions_2d": [30, 45, 67.5], "T_end_2d": 3.0,
-                        "divisions_3d": [12, 18, 27], "T_end_3d": 1.5},
+        "convergence": {"divisions_2d": [20, 40, 80], "T_end_2d": 3.0,
+                        "divisions_3d": [12, 24, 48], "T_end_3d": 1.5},
         "bend": {"depths": {"0.58": 0.058, "0.68": 0.68 / 12, "0.78": 0.06}, "end_time": 8.0,
                  "profile_times": [3.0, 5.0, 7.0]},
     },
 }
-#: What each mode takes on the 2-core development machine (measured, see docs/validation).
-MODE_TIME = {"quick": "about 5 minutes", "full": "about 25 minutes"}
+#: Where the wall time of each mode's last committed run is recorded (report.json, wall_time_s).
+MODE_TIME = {"quick": "its last run's time: docs/validation/report.json",
+             "full": "its last run's time: docs/validation/full/report.json"}
 
 #: The paper's readings of the bend case (docs/bend/README.md), listed beside the measured values.
 PAPER_BEND = {
@@ -85,7 +87,8 @@ def metric(name, value, unit="", tolerance=None, compare="<=", reference=""):
     value = float(value)
     passed = None
     if tolerance is not None:
-        passed = bool(math.isfinite(value) and (value <= tolerance if compare == "<=" else value >= tolerance))
+        ok = {"<=": value <= tolerance, ">=": value >= tolerance, ">": value > tolerance, "<": value < tolerance}[compare]
+        passed = bool(math.isfinite(value) and ok)
     return {"name": name, "value": value, "unit": unit, "tolerance": tolerance, "compare": compare,
             "passed": passed, "reference": reference}
 
@@ -117,18 +120,24 @@ class Suite:
         _plt().close(fig)
         return f"figures/{name}"
 
-    def dambreak(self, name: str, a: float, divisions: int, T_end: float):
-        """(T, Z, h/H0) of the dam break ``name`` at l0 = a / divisions, to T = t sqrt(2g/a)."""
+    def dambreak(self, name: str, a: float, divisions: int, T_end: float, dt_power: int = 1):
+        """(T, Z, h/H0) of the dam break ``name`` at l0 = a / divisions, to T = t sqrt(2g/a).
+        ``dt_power`` 2: below the case's spacing dt shrinks like l0² (instead of l0)."""
         from .run import check_stability, make_simulation
         from .validation import dambreak_history
 
-        key = (name, divisions)
+        case = self.case(name, spacing=a / divisions)
+        if dt_power == 2:
+            base = self.case(name)
+            if case.l0 < base.l0:
+                case = self.case(name, spacing=a / divisions,
+                                 overrides=[f"time.dt={base.time['dt'] * (case.l0 / base.l0) ** 2!r}"])
+        key = (name, divisions, case.time["dt"])
         have = self.cache.get(key)
         if have is not None and have[0][-1] >= T_end - 1e-9:
             T, Z, H = have
             m = T <= T_end + 1e-9
             return T[m], Z[m], H[m]
-        case = self.case(name, spacing=a / divisions)
         sim = make_simulation(case, self.device, self.precision)
         hist = dambreak_history(sim, a, T_end, check=lambda st: check_stability(sim, st))
         if sim.last.lost_particles:  # the particle count never changes; lost ones are only counted
@@ -206,7 +215,7 @@ class Suite:
                          f"{s['t_avg']:g} s, against ρ g (H − z) (refdata/hydrostatic_check.csv states the formula). "
                          "H: the top fluid layer plus half a layer spacing. The fluid starts on the close-packed "
                          "lattice (hexagonal / FCC): the square one is an unstable equilibrium of the pressure "
-                         "gradient and shears within 0.1–0.3 s (docs/method.md). The displacement target (≤ 0.5 l0 "
+                         "gradient, and started on it the water shears (docs/method.md). The displacement target (≤ 0.5 l0 "
                          "for every particle) is issue 2's. The still-tank cases put P = 0 half a spacing above the "
                          "top layer (method.free_surface = \"mirror\": the surface particles' pressure is solved); "
                          "with the paper's P = 0 on the surface particles (the lines marked so, without a tolerance) "
@@ -300,18 +309,18 @@ class Suite:
                                                   for n, q in zip(divs, runs)},
                             "mean_acceleration_later": {f"a/{n:g}": [float(v) for v in q["mean_later"]]
                                                         for n, q in zip(divs, runs)}},
-                "notes": "The first 2 ms of the 2D dam break (the particles have moved g t²/2 ≈ 0.004 l0): "
+                "notes": f"The first {s['t'] * 1e3:g} ms of the 2D dam break (the particles have moved g t²/2 = "
+                         f"{0.5 * 9.81 * s['t'] ** 2 / (a / max(divs)):.2g} l0 at a/{max(divs):g}): "
                          "the pressure of the PPE (eq. 13, with its wall and free-surface conditions) and the "
                          "acceleration of eq. (14) against the exact t = 0+ solution of the released column "
                          "(p harmonic, p = 0 on the top and the free face, no flux through wall and floor; "
                          "series in docs/method.md). The acceleration is the last step's velocity change ÷ dt. "
                          "The mean acceleration is the wall's push and the floor's support over the column's "
                          "mass. 3D: cases/dambreak_3d.toml, whose block (a = H = 0.45 m) spans the tank's width, so that "
-                         "its start is the same problem, at t = 7.5 ms (10 steps at a/24; the same t √(2g/a) "
-                         "as 2D's 4.3 ms). This checks the start of the collapse, where the dam break's lead over "
+                         f"its start is the same problem, at t = {s['t_3d'] * 1e3:g} ms. This checks the start of the collapse, where the dam break's lead over "
                          "Martin & Moyce begins (dambreak_2d). Reported without a verdict: the mean "
-                         "x-acceleration a few ms later, when the exact value has hardly changed (the fluid "
-                         "has moved 0.3 mm) but the simulated one falls, the more the finer l0: the PPE's divergence "
+                         f"x-acceleration at t = {s['t_later'] * 1e3:g} ms, when the exact value has hardly changed "
+                         "(the fluid has moved a fraction of a spacing) but the simulated one falls, the more the finer l0: the PPE's divergence "
                          "source (ρ/Δt) ∇·V* acts on the discrete divergence's error at the walls and the free "
                          "face (docs/method.md)."}
 
@@ -369,7 +378,7 @@ class Suite:
                 "notes": "Front: the farthest fluid particle within 4 l0 of the floor, + l0/2. Column height: "
                          "the level gauge l0/2 from the back wall. The height file's time axis is taken as "
                          "t √(g/a): its front points, in the same file, coincide with the pysph Martin & Moyce "
-                         "set when T = √2 t_nd. Tolerance 10 % (issue 2's target for the front)."}
+                         f"set when T = √2 t_nd. Tolerance {FRONT_RMS_TOLERANCE:.0%} (issue 2's target for the front)."}
 
     def ritter(self) -> dict:
         from .plot import _plt
@@ -479,16 +488,18 @@ class Suite:
         for key, name, a, T_end, ax in (("2d", "dambreak_2d", 0.15, s["T_end_2d"], axs[0]),
                                         ("3d", "dambreak_3d", 0.45, s["T_end_3d"], axs[1])):
             divs = s[f"divisions_{key}"]
+            K = key.upper()
             try:
-                hist = [self.dambreak(name, a, n, T_end)[:2] for n in divs]
+                hist = [self.dambreak(name, a, n, T_end, dt_power=2)[:2] for n in divs]
             except Unstable as e:  # this dimension fails; the other is still measured
-                unstable.append(f"{key.upper()}: {e}")
-                metrics.append(metric(f"{key.upper()} front: every spacing ran to the end", 0.0, "", 1.0, ">="))
-                ax.set_title(f"{key.upper()} {name}: a run went unstable (see the notes)", fontsize=8)
+                unstable.append(f"{K}: {e}")
+                metrics.append(metric(f"{K} front: every spacing ran to the end", 0.0, "", 1.0, ">="))
+                ax.set_title(f"{K} {name}: a run went unstable (see the notes)", fontsize=8)
                 continue
             ratio = divs[1] / divs[0]
             Tg = np.linspace(0.2, T_end, 60)
-            sc = self_convergence(Tg, hist, ratio)
+            # the front is the farthest particle + l0/2: known to about one spacing
+            sc = self_convergence(Tg, hist, ratio, resolution=1.0 / divs[0])
             runs[key] = (divs, a, sc)
             for n, (T, Z) in zip(divs, hist):
                 m = T <= T_end + 1e-9
@@ -496,25 +507,29 @@ class Suite:
             if key == "2d":
                 for (w, (t, z)), mk in zip(mm.items(), ("o", "s")):
                     ax.plot(t, z, mk, mfc="none", color="k", label=f"Martin & Moyce {w:g} in")
-                for n, (T, Z) in zip(divs, hist):
-                    metrics.append(metric(f"2D front RMS relative error vs Martin & Moyce 1.125 in, l0 = a/{n:g}",
-                                          rms_relative_error(T, Z, *mm[1.125]), ""))
+                data_err = [rms_relative_error(T, Z, *mm[1.125]) for T, Z in hist]
+                for n, e in zip(divs, data_err):
+                    metrics.append(metric(f"2D front RMS relative error vs Martin & Moyce 1.125 in, l0 = a/{n:g}", e, ""))
+                metrics.append(metric("2D front: the error vs Martin & Moyce falls with l0 (1 = yes; not judged: "
+                                      "the data's time origin is not documented)",
+                                      float(data_err[0] > data_err[1] > data_err[2]), ""))
             ax.set_xlabel("T = t √(2g/a)")
             ax.set_ylabel("Z = x_front / a")
-            ax.set_title(f"{key.upper()} dam break, a = {a} m ({name})", fontsize=8)
+            ax.set_title(f"{K} dam break, a = {a} m ({name})", fontsize=8)
             ax.legend(fontsize=7)
             d = sc["differences"]
-            metrics.append(metric(f"{key.upper()} front: RMS |Z(a/{divs[1]:g}) − Z(a/{divs[2]:g})| ÷ "
-                                  f"RMS |Z(a/{divs[0]:g}) − Z(a/{divs[1]:g})|",
-                                  d[1] / d[0] if d[0] > 0 else float("nan"), ""))
-            # The front is known to about one spacing (the farthest particle, + l0/2): a difference
-            # below the middle spacing is resolution, not a trend, so it counts as converged.
-            floor = 1.0 / divs[1]
-            metrics.append(metric(f"{key.upper()} front: RMS |Z(a/{divs[1]:g}) − Z(a/{divs[2]:g})| ÷ "
-                                  f"max(RMS |Z(a/{divs[0]:g}) − Z(a/{divs[1]:g})|, l0/a at a/{divs[1]:g}) "
-                                  "(the difference falls, or is below the spacing: ≤ 1)",
-                                  d[1] / max(d[0], floor), "", 1.0, reference="self-convergence"))
-            metrics.append(metric(f"{key.upper()} front: observed order of convergence", sc["observed_order"], ""))
+            lab = [f"a/{n:g}" for n in divs]
+            metrics.append(metric(f"{K} front: RMS |Z({lab[0]}) − Z({lab[1]})| ÷ (l0/a at {lab[0]}) "
+                                  "(the spacings are far enough apart to show the front's change: ≥ 1)",
+                                  d[0] * divs[0], "", 1.0, ">=", reference="the front's resolution"))
+            metrics.append(metric(f"{K} front: observed order of convergence", sc["observed_order"], "", 0.0, ">",
+                                  reference="log(d01 / d12) / log r"))
+            errs = sc["errors"] or [float("nan")] * 3
+            for n, e in zip(divs, errs):
+                metrics.append(metric(f"{K} front: RMS |Z(a/{n:g}) − Z_Richardson| (÷ a)", e, ""))
+            metrics.append(metric(f"{K} front: the error against the Richardson estimate falls with l0 (1 = yes)",
+                                  float(sc["errors"] is not None and errs[0] > errs[1] > errs[2]), "", 1.0, ">=",
+                                  reference="Richardson estimate from the three runs"))
         for key, (divs, a, sc) in runs.items():
             axs[2].loglog(divs[1:], sc["differences"], "o-", label=f"{key.upper()} front, order {sc['observed_order']:.2f}")
         if runs:
@@ -527,18 +542,20 @@ class Suite:
         fig.tight_layout()
         return {"title": "Convergence with the particle spacing (2D and 3D dam-break fronts)",
                 "settings": {"divisions_2d": s["divisions_2d"], "divisions_3d": s["divisions_3d"],
-                             "T_end_2d": s["T_end_2d"], "T_end_3d": s["T_end_3d"]},
+                             "T_end_2d": s["T_end_2d"], "T_end_3d": s["T_end_3d"], "dt": "the case's dt × (l0 / l0_case)^2 "
+                             "where that is smaller than its dt × l0 / l0_case"},
                 "metrics": metrics, "figures": [self.figure(fig, "convergence.png")],
-                "notes": "No exact solution exists for the collapsing column, so the error at a spacing is "
-                         "measured against the next finer one (RMS over 0.2 ≤ T ≤ T_end); the observed order is "
-                         "log(d_coarse / d_fine) / log(ratio of spacings). The front (the farthest particle + "
-                         "l0/2) is known to about one spacing, so differences below the middle spacing are "
-                         "resolution, not a trend: the check passes when the difference falls or is below that "
-                         "spacing (the plain ratio is reported beside it; at that level it moves with rounding "
-                         "— 2D: 0.48 before and 1.53 after a change of the PPE solver's summation order, with "
-                         "every front's error against the experiment the same to 0.1 %). 3D: cases/dambreak_3d.toml (a 0.45 m "
-                         "cube of water across the full tank width, height = width). The error against the "
-                         "experiment is listed per spacing for the 2D front."
+                "notes": "No exact solution exists for the collapsing column. Three spacings a factor r = 2 apart; "
+                         "d01, d12 are the RMS differences of the front Z(T) between successive spacings (0.2 ≤ T ≤ "
+                         "T_end), the observed order p = log(d01 / d12) / log r, and for p > 0 the Richardson "
+                         "estimate Z_R = Z_fine + (Z_fine − Z_mid) / (r^p − 1) is the reference each run's error is "
+                         "measured against (docs/method.md, \"Convergence with the spacing\"). The check passes when "
+                         "that error falls with l0 and the spacings are far enough apart that d01 exceeds the "
+                         "front's resolution (one coarse spacing: the front is the farthest particle + l0/2). The "
+                         "time step shrinks like l0² below the case's spacing (the paper's symmetric gradient's "
+                         "stable step does, docs/method.md). 3D: cases/dambreak_3d.toml (a 0.45 m cube of water "
+                         "across the full tank width, height = width). The 2D front's error against the "
+                         "experiment is listed per spacing (not judged here: its lead is the dam-break check's)."
                          + "".join(f" UNSTABLE — {u}" for u in unstable)}
 
     def bend(self) -> dict:
@@ -612,10 +629,14 @@ class Suite:
 
     CHECKS = ("hydrostatic_2d", "hydrostatic_3d", "collapse_onset", "dambreak_2d", "ritter", "convergence", "bend")
 
+    def check_function(self, name: str):
+        """The method that runs check ``name`` (one of CHECKS) and returns its record."""
+        return {"hydrostatic_2d": lambda: self.hydrostatic(2), "hydrostatic_3d": lambda: self.hydrostatic(3),
+                "collapse_onset": self.collapse_onset, "dambreak_2d": self.dambreak_2d, "ritter": self.ritter,
+                "convergence": self.convergence, "bend": self.bend}[name]
+
     def run_check(self, name: str) -> dict:
-        fn = {"hydrostatic_2d": lambda: self.hydrostatic(2), "hydrostatic_3d": lambda: self.hydrostatic(3),
-              "collapse_onset": self.collapse_onset, "dambreak_2d": self.dambreak_2d, "ritter": self.ritter, "convergence": self.convergence,
-              "bend": self.bend}[name]
+        fn = self.check_function(name)
         from .run import Unstable
 
         t0 = time.perf_counter()
@@ -633,26 +654,11 @@ class Suite:
         return rec
 
 
-def _git_commit() -> str | None:
-    """The checkout's commit (with ``+`` when it has changes), or None outside a git checkout."""
-    import subprocess
-
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-                               text=True, timeout=5)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if head.returncode != 0:
-        return None
-    return head.stdout.strip() + ("+" if dirty.stdout.strip() else "")
-
-
 def report_dict(suite: Suite, started: str, wall: float, complete: bool, threads: int) -> dict:
     from .run import machine_info
 
     recs = suite.records
-    return {"mpsflow": __version__, "commit": _git_commit(), "mode": suite.mode, "started": started, "wall_time_s": wall,
+    return {"mpsflow": __version__, "commit": git_commit(), "mode": suite.mode, "started": started, "wall_time_s": wall,
             "complete": complete, "threads": threads, "device": suite.device, "precision": suite.precision,
             "machine": machine_info(), "settings": suite.settings,
             "passed": sum(r["passed"] is True for r in recs), "failed": sum(r["passed"] is False for r in recs),
@@ -756,6 +762,9 @@ def run_validate(args) -> int:
         return 2
     if args.threads:
         numba.set_num_threads(int(args.threads))
+        from .threads import fix as fix_threads
+
+        fix_threads()
     names = Suite.CHECKS
     if args.only:
         names = tuple(n.strip() for n in args.only.split(",") if n.strip())
@@ -785,7 +794,7 @@ def run_validate(args) -> int:
     suite = Suite(out, mode, log=lambda msg: print(msg, file=sys.stderr), device=device, precision=args.precision)
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     t0 = time.perf_counter()
-    print(f"mpsflow validate --{mode} ({MODE_TIME[mode]} on 2 cores) on {device} ({args.precision}): "
+    print(f"mpsflow validate --{mode} ({MODE_TIME[mode]}) on {device} ({args.precision}): "
           f"{', '.join(names)} -> {out}", file=sys.stderr)
 
     def write(complete):
@@ -813,9 +822,9 @@ def run_validate(args) -> int:
 
 def add_arguments(ap) -> None:
     g = ap.add_mutually_exclusive_group()
-    g.add_argument("--quick", action="store_true", help="the quick suite (default; ≤ 10 minutes on 2 cores)")
+    g.add_argument("--quick", action="store_true", help=f"the quick suite (default; {MODE_TIME['quick']})")
     g.add_argument("--full", action="store_true", help=f"the full suite: finer spacings, the bend at three depths "
-                                                       f"to 8 s ({MODE_TIME['full']} on 2 cores)")
+                                                       f"to 8 s ({MODE_TIME['full']})")
     ap.add_argument("--out", required=True, help="report folder (new or empty unless --overwrite)")
     ap.add_argument("--only", metavar="NAMES", help="comma-separated subset of: " + ", ".join(Suite.CHECKS))
     ap.add_argument("--threads", type=int, help="CPU threads (default: all cores)")

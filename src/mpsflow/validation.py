@@ -108,13 +108,30 @@ def ritter_position_of_depth(h: float, t: float, h0: float, g: float = 9.81) -> 
     return t * (2.0 * np.sqrt(g * h0) - 3.0 * np.sqrt(g * h))
 
 
-def self_convergence(T_grid, histories, ratio: float) -> dict:
-    """Differences between successive spacings of a quantity sampled on ``T_grid``: RMS of
-    Z_k - Z_(k+1) and the observed order log(d_01 / d_12) / log(ratio) (spacings coarse to fine)."""
+def self_convergence(T_grid, histories, ratio: float, resolution: float | None = None) -> dict:
+    """Convergence of a quantity Z(T) from runs at three spacings l0, l0 / r, l0 / r^2 (coarse to
+    fine; docs/method.md, "Convergence with the spacing"), each sampled on ``T_grid``:
+
+    * differences d01, d12: RMS of Z_0 - Z_1 and Z_1 - Z_2;
+    * observed order p = log(d01 / d12) / log(r);
+    * for p > 0 the Richardson estimate Z_R = Z_2 + (Z_2 - Z_1) / (r^p - 1) and each run's RMS
+      error against it (``errors``, coarse to fine);
+    * ``resolved``: d01 is at least ``resolution`` (what a run can tell apart, e.g. one coarse
+      spacing for a front known to a spacing): closer spacings show rounding, not a trend;
+    * ``passed``: resolved, p > 0 and the errors fall with l0."""
     zs = [np.interp(T_grid, T, Z) for T, Z in histories]
     diffs = [float(np.sqrt(np.mean((a - b) ** 2))) for a, b in zip(zs, zs[1:])]
-    order = float(np.log(diffs[0] / diffs[1]) / np.log(ratio)) if len(diffs) > 1 and diffs[1] > 0 else float("nan")
-    return {"differences": diffs, "observed_order": order}
+    order = float(np.log(diffs[0] / diffs[1]) / np.log(ratio)) if len(diffs) > 1 and diffs[1] > 0 and diffs[0] > 0 \
+        else float("nan")
+    out = {"differences": diffs, "observed_order": order, "errors": None, "resolved": None, "passed": False}
+    if len(zs) == 3 and order > 0:
+        z_r = zs[2] + (zs[2] - zs[1]) / (ratio ** order - 1.0)
+        out["errors"] = [float(np.sqrt(np.mean((z - z_r) ** 2))) for z in zs]
+    if resolution is not None:
+        out["resolved"] = bool(diffs[0] >= resolution)
+    errs = out["errors"]
+    out["passed"] = bool(errs is not None and out["resolved"] is not False and errs[0] > errs[1] > errs[2])
+    return out
 
 
 class ColumnOnset:

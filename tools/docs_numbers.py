@@ -1,0 +1,187 @@
+"""Write the measured numbers into the documents, from the files that measured them.
+
+    python tools/docs_numbers.py          # rewrite the generated blocks
+    python tools/docs_numbers.py --check  # exit 1 when a block differs from its sources (a test runs this)
+
+A generated block sits between ``<!-- numbers:NAME -->`` and ``<!-- /numbers:NAME -->``:
+
+* README.md ``status``: every check of the committed validation report
+  (``docs/validation/report.json``, from ``mpsflow validate --quick``), its verdict and its judged
+  numbers with their tolerances; the speed from ``benchmarks/results/step_cost.json``;
+* README.md ``quickstart``: the main job's measured time (``benchmarks/results/quickstart.json``,
+  from ``python benchmarks/quickstart_time.py``);
+* docs/performance.md ``current``: the benchmarks' current tables, each with its date, commit,
+  machine and the command that reproduces it.
+
+No number in these blocks is typed: edit the source (rerun the script that writes it) instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+REPORT = ROOT / "docs" / "validation" / "report.json"
+
+
+def _load(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def _g(v: float, digits: int = 3) -> str:
+    return f"{v:.{digits}g}"
+
+
+def _machine(doc: dict) -> str:
+    m = doc.get("machine", {})
+    return (f"{m.get('cpu', '?')}, {m.get('cpus', '?')} cores, Python {m.get('python', '?')}, "
+            f"Numba {m.get('numba', '?')}")
+
+
+def _provenance(doc: dict) -> str:
+    return f"{doc.get('date', doc.get('started', '?'))}, commit {doc.get('commit') or '?'}, {_machine(doc)}"
+
+
+def _percent_or_value(m: dict) -> str:
+    return _g(m["value"], 3) + (f" {m['unit']}" if m.get("unit") else "")
+
+
+# ------------------------------------------------------------------------------- README
+def readme_status() -> str:
+    rep = _load(REPORT)
+    out = [f"From the validation report `docs/validation/report.json` (`mpsflow validate --{rep['mode']}`, "
+           f"{_provenance(rep)}, {rep['wall_time_s'] / 60:.0f} minutes on {rep['threads']} threads): "
+           f"{rep['passed']} checks pass, {rep['failed']} fail. Judged numbers, each with its tolerance (the "
+           "report has every number, its reference and the notes):", ""]
+    for c in rep["checks"]:
+        verdict = {True: "pass", False: "**fail**", None: "reported"}[c["passed"]]
+        out.append(f"- **{c['title']}** — {verdict}")
+        for m in c["metrics"]:
+            if m["passed"] is None:
+                continue
+            mark = "" if m["passed"] else " ✗"
+            out.append(f"  - {m['name']}: {_percent_or_value(m)} ({m['compare']} {_g(m['tolerance'])}){mark}")
+    full = ROOT / "docs" / "validation" / "full" / "report.json"
+    if full.exists():
+        f = _load(full)
+        out += ["", f"The last full report (`docs/validation/full/report.json`, `mpsflow validate --full`, "
+                f"{_provenance(f)}, {f['wall_time_s'] / 60:.0f} minutes): {f['passed']} checks pass, "
+                f"{f['failed']} fail (run at the commit it names, with that commit's checks)."]
+    sc = _load(RESULTS / "step_cost.json")
+    rows = {r["threads"]: r for r in sc["results"]}
+    best = rows[max(rows)]
+    out += ["", f"Speed (`benchmarks/results/step_cost.json`, {_provenance(sc)}): "
+            f"{_g(best['us_per_particle_step'])} µs per particle-step on {max(rows)} threads"
+            + (f", {_g(rows[1]['us_per_particle_step'])} on one" if 1 in rows and max(rows) != 1 else "")
+            + f", {best['particles']['total']:,} particles (`{Path(sc['case']).relative_to(ROOT) if Path(sc['case']).is_absolute() else sc['case']}`), "
+            f"{_g(best['ppe_iterations_mean'])} PPE iterations per step; the paper's CPU code: 104 µs per "
+            "particle-step on one core. Tables: `docs/performance.md`."]
+    return "\n".join(out)
+
+
+def readme_quickstart() -> str:
+    q = _load(RESULTS / "quickstart.json")
+    return (f"The first command simulates the paper's case — the 0.58 m dam break through the 90° bend — at a "
+            f"coarse spacing (l0 = {q['spacing']:g} m, {q['particles']:,} particles, dt scaled to "
+            f"{q['dt'] * 1e3:.2g} ms) to t = {q['end_time']:g} s and renders its figures into "
+            f"`{q['out']}/figures/`: {q['wall_minutes']:.0f} minutes on {q['machine']['cpus']} cores "
+            f"({q['machine']['cpu']}; `python benchmarks/quickstart_time.py`, {q['date']}).")
+
+
+# --------------------------------------------------------------------------- performance
+def _rel(case: str) -> str:
+    p = Path(case)
+    try:
+        return str(p.relative_to(ROOT))
+    except ValueError:
+        return case
+
+
+def performance_current() -> str:
+    out = []
+    sc = _load(RESULTS / "step_cost.json")
+    r0 = sc["results"][0]
+    out += [f"### Step cost (`{sc.get('command', 'python benchmarks/step_cost.py')}`)", "",
+            f"{_provenance(sc)}. `{_rel(sc['case'])}`, {r0['particles']['total']:,} particles, "
+            f"{r0['warmup_steps']} warm-up steps then {r0['steps']} timed; medians of the repeats (listed).", "",
+            "| threads | s / step | µs / particle-step (repeats) | PPE iterations / step | µs / particle / PPE iteration |",
+            "|---|---|---|---|---|"]
+    for r in sc["results"]:
+        reps = ", ".join(_g(v) for v in r.get("repeats_us_per_particle_step", []))
+        out.append(f"| {r['threads']} | {r['seconds_per_step']:.3f} | **{_g(r['us_per_particle_step'])}** ({reps}) | "
+                   f"{r['ppe_iterations_mean']:.1f} | {r['us_per_particle_ppe_iteration']:.3f} |")
+    last = sc["results"][-1]
+    shares = sorted(last["stage_share"].items(), key=lambda kv: -kv[1])
+    out += ["", f"Share of each stage ({last['threads']} threads): "
+            + ", ".join(f"{k} {v * 100:.1f} %" for k, v in shares) + "."]
+
+    b = _load(RESULTS / "bench_dambreak_3d.json")
+    out += ["", f"### Devices (`{b.get('command', 'mpsflow bench')}`)", "", f"{_provenance(b)}.", "", b["markdown"].strip()]
+
+    cr_path = RESULTS / "concurrent_runs.json"
+    if cr_path.exists():
+        cr = _load(cr_path)
+        out += ["", f"### Two runs at once (`{cr.get('command', 'python benchmarks/concurrent_runs.py')}`)", "",
+                f"{_provenance(cr)}. `{_rel(cr['case'])}` at l0 = {cr['spacing']:g} m, "
+                f"{cr['results'][0]['particles']:,} particles, {cr['steps']} timed steps after {cr['warmup']}; "
+                f"a pair's time is {cr['pair_statistic']}.", "",
+                "| configuration | environment | threading layer | alone [s / step] | each of two at once [s / step] | two ÷ alone | alone ÷ spin's alone |",
+                "|---|---|---|---|---|---|---|"]
+        spin = next((r for r in cr["results"] if r["config"] == "spin"), cr["results"][0])
+        for r in cr["results"]:
+            env = " ".join(f"`{k}={v}`" for k, v in r["environment"].items()) or "—"
+            out.append(f"| {r['config']} | {env} | {r['threading_layer']} | {r['single_seconds_per_step']:.3f} | "
+                       f"{r['pair_seconds_per_step']:.3f} | {r['pair_over_single']:.2f} | "
+                       f"{r['single_seconds_per_step'] / spin['single_seconds_per_step']:.2f} |")
+
+    gpu = sorted(RESULTS.glob("gpu_*.json"))
+    out += ["", "### GPU", ""]
+    if gpu:
+        for g in gpu:
+            d = _load(g)
+            out += [f"`{g.relative_to(ROOT)}`: {_provenance(d)}.", "", d.get("markdown", "").strip(), ""]
+    else:
+        out.append("Not timed yet: no GPU has been lent to a session that could run `benchmarks/gpu_check.sh`.")
+    return "\n".join(out).rstrip()
+
+
+BLOCKS = {
+    ROOT / "README.md": {"status": readme_status, "quickstart": readme_quickstart},
+    ROOT / "docs" / "performance.md": {"current": performance_current},
+}
+
+
+def rewrite(text: str, name: str, body: str, path: Path) -> str:
+    pat = re.compile(rf"(<!-- numbers:{name} -->\n)(?:.*?\n)?(<!-- /numbers:{name} -->)", re.S)
+    if not pat.search(text):
+        raise SystemExit(f"{path}: no block <!-- numbers:{name} --> ... <!-- /numbers:{name} -->")
+    return pat.sub(lambda m: m.group(1) + body + "\n" + m.group(2), text)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--check", action="store_true", help="exit 1 when a block differs from its sources")
+    a = ap.parse_args(argv)
+    stale = []
+    for path, blocks in BLOCKS.items():
+        text = path.read_text()
+        new = text
+        for name, render in blocks.items():
+            new = rewrite(new, name, render(), path)
+        if new != text:
+            stale.append(path)
+            if not a.check:
+                path.write_text(new)
+    if a.check and stale:
+        print("out of date (run python tools/docs_numbers.py): " + ", ".join(map(str, stale)))
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
