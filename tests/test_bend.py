@@ -159,3 +159,53 @@ def test_water_runs_down_the_channel_and_a_resume_keeps_every_output(cases_dir, 
     assert rows[late, head.index("p_reach1")].max() > 100.0
     head, prof = _csv(full / "centreline_profiles.csv")
     assert head[3:] == ["h_t0.5", "h_t1", "h_t1.5"]
+
+
+def _bend(cases_dir, *sets, spacing=0.122):
+    """The 0.58 m case at a coarse l0 that divides the reservoir's width (2.44 m): a lattice
+    symmetric about the centreline y = 1.22 m."""
+    return load_case(cases_dir / "bend" / "h058.toml", overrides=list(sets), spacing=spacing)
+
+
+def test_right_turn_is_the_left_turn_mirrored(cases_dir):
+    """turn = 'right': the same particles as 'left', mirrored about the reservoir's centreline,
+    and every wall probe (A, B, C) on a wall particle's face (issue 16 item 8)."""
+    from mpsflow.particles import WALL
+
+    sets = {}
+    for turn in ("left", "right"):
+        case = _bend(cases_dir, f'bend.turn="{turn}"', "level_gauge=[]")  # h_bend2 sits in the left reach
+        p, _ = build_particles(case)
+        pos = p.pos.copy()
+        if turn == "right":
+            pos[1] = 2.44 - pos[1]
+        key = np.round(pos / case.l0 * 2).astype(np.int64)  # half-spacing integers: exact comparison
+        sets[turn] = {int(t): set(map(tuple, key[:, p.ptype == t].T)) for t in np.unique(p.ptype)}
+        walls = p.pos[:, p.ptype == WALL]
+        probes = case.pressure_probe
+        assert [q["name"][0] for q in probes[:15]] == list("AAAAABBBBBCCCCC")
+        for q in probes[:15]:
+            d = np.sqrt(((walls - np.array(q["position"])[:, None]) ** 2).sum(axis=0)).min()
+            assert d < case.l0, (turn, q["name"], d)
+    assert sets["left"] == sets["right"]
+
+
+def test_open_outlet_has_no_end_wall_and_no_probes_on_it(cases_dir):
+    """outlet = 'open': the second reach runs on with no end wall (no wall or dummy particle across
+    its end) and without the C probes, which would sit on that wall (issue 16 item 8)."""
+    from mpsflow.particles import FLUID
+
+    for outlet in ("wall", "open"):
+        case = _bend(cases_dir, f'bend.outlet="{outlet}"')
+        b = case.bend
+        p, _ = build_particles(case)
+        y_end = b["channel_offset"] + b["channel_width"] / 2 + b["reach2"]
+        x_mid = b["reservoir_length"] + b["reach1"] + b["channel_width"] / 2
+        across_end = (p.ptype != FLUID) & (p.pos[1] > y_end) & (np.abs(p.pos[0] - x_mid) < b["channel_width"] / 2 - 1e-9) \
+            & (p.pos[2] < b["channel_bottom"] + b["channel_wall_height"]) & (p.pos[2] > b["channel_bottom"])
+        names = [q["name"] for q in case.pressure_probe]
+        if outlet == "wall":
+            assert across_end.sum() > 0 and "C1" in names
+        else:
+            assert across_end.sum() == 0
+            assert not any(n.startswith("C") for n in names) and {"A1", "B5"} <= set(names)

@@ -123,7 +123,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "reach2": Key("float", 2.92, "second reach, after the bend [m]", _positive),
         "turn": Key("choice", "left", "side of the bend: 'left' (+y) or 'right' (-y)", choices=("left", "right")),
         "outlet": Key("choice", "wall", "end of the second reach: 'wall' (as in the paper) or 'open'", choices=("wall", "open")),
-        "wall_probes": Key("bool", True, "add the paper's 15 wall pressure probes A1-A5, B1-B5, C1-C5"),
+        "wall_probes": Key("bool", True, "add the paper's 15 wall pressure probes A1-A5, B1-B5, C1-C5 (C sits on the end wall: with outlet = 'open' only A and B)"),
         "profile_step": Key("float", 0.05, "spacing of the centreline water-level stations [m]", _positive),
         "profile_times": Key("floats", [3.0, 5.0, 7.0], "times of the centreline water-level profiles [s]"),
     },
@@ -289,12 +289,14 @@ def validate(raw: dict, path: str = "<case>", overrides=()) -> Case:
 def _bend_probes(b):
     """The paper's wall pressure probes at 0.05-0.45 m above the channel bottom, on the mid-plane:
     A on the wall hit head-on at the end of the first reach, B on the outer side wall of the bend,
-    C on the end wall of the second reach."""
+    C on the end wall of the second reach (none with an open outlet: it has no end wall)."""
     w, zb, yc = b["channel_width"], b["channel_bottom"], b["channel_offset"]
     x_end1 = b["reservoir_length"] + b["reach1"] + w
     x_mid = x_end1 - w / 2
     sgn = 1.0 if b["turn"] == "left" else -1.0
     spots = {"A": (x_end1, yc), "B": (x_mid, yc - sgn * w / 2), "C": (x_mid, yc + sgn * (w / 2 + b["reach2"]))}
+    if b["outlet"] == "open":
+        del spots["C"]
     out = []
     for g, (x, y) in spots.items():
         for k, h in enumerate((0.05, 0.15, 0.25, 0.35, 0.45), start=1):
