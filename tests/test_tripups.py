@@ -70,6 +70,8 @@ def test_a_run_shares_the_cores_with_other_stepping_runs(tmp_path, monkeypatch):
 
     from mpsflow import threads
 
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one core: nothing to share")
     monkeypatch.setenv("MPSFLOW_RUN_REGISTRY", str(tmp_path))
     share = threads.ThreadShare()
     share.enabled = True
@@ -81,6 +83,7 @@ def test_a_run_shares_the_cores_with_other_stepping_runs(tmp_path, monkeypatch):
     gone.touch()
     assert share.others() == 0 and not gone.exists()  # dead: not counted, removed
     before = numba.get_num_threads()
+    numba.set_num_threads(2)  # as a run starts (an earlier test may have left 1)
     try:
         other.touch()
         share._next = 0.0

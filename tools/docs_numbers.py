@@ -79,8 +79,8 @@ def readme_status() -> str:
             f"{_g(best['us_per_particle_step'])} µs per particle-step on {max(rows)} threads"
             + (f", {_g(rows[1]['us_per_particle_step'])} on one" if 1 in rows and max(rows) != 1 else "")
             + f", {best['particles']['total']:,} particles (`{Path(sc['case']).relative_to(ROOT) if Path(sc['case']).is_absolute() else sc['case']}`), "
-            f"{_g(best['ppe_iterations_mean'])} PPE iterations per step; the paper's CPU code: 104 µs per "
-            "particle-step on one core. Tables: `docs/performance.md`."]
+            f"{_g(best['ppe_iterations_mean'])} PPE iterations per step. Tables, with the paper's timings beside "
+            "ours: `docs/performance.md`."]
     return "\n".join(out)
 
 
