@@ -51,6 +51,16 @@ def _percent_or_value(m: dict) -> str:
     return _g(m["value"], 3) + (f" {m['unit']}" if m.get("unit") else "")
 
 
+def _rel(case: str) -> str:
+    """A case path as the repository names it (benchmark files may hold the absolute path of the
+    checkout they ran in)."""
+    parts = Path(case).parts
+    if "cases" in parts:
+        i = len(parts) - 1 - parts[::-1].index("cases")
+        return str(Path(*parts[i:]))
+    return case
+
+
 # ------------------------------------------------------------------------------- README
 def readme_status() -> str:
     rep = _load(REPORT)
@@ -78,7 +88,7 @@ def readme_status() -> str:
     out += ["", f"Speed (`benchmarks/results/step_cost.json`, {_provenance(sc)}): "
             f"{_g(best['us_per_particle_step'])} µs per particle-step on {max(rows)} threads"
             + (f", {_g(rows[1]['us_per_particle_step'])} on one" if 1 in rows and max(rows) != 1 else "")
-            + f", {best['particles']['total']:,} particles (`{Path(sc['case']).relative_to(ROOT) if Path(sc['case']).is_absolute() else sc['case']}`), "
+            + f", {best['particles']['total']:,} particles (`{_rel(sc['case'])}`), "
             f"{_g(best['ppe_iterations_mean'])} PPE iterations per step. Tables, with the paper's timings beside "
             "ours: `docs/performance.md`."]
     return "\n".join(out)
@@ -94,14 +104,6 @@ def readme_quickstart() -> str:
 
 
 # --------------------------------------------------------------------------- performance
-def _rel(case: str) -> str:
-    p = Path(case)
-    try:
-        return str(p.relative_to(ROOT))
-    except ValueError:
-        return case
-
-
 def performance_current() -> str:
     out = []
     sc = _load(RESULTS / "step_cost.json")
