@@ -72,7 +72,7 @@ def test_validate_full_reaches_every_check_with_its_settings(tmp_path, monkeypat
     """Every check of the full mode starts: its settings are there and its first case loads and
     builds at the full spacing (the run itself is stopped before it steps)."""
     import mpsflow.run
-    import mpsflow.validation
+    import mpsflow.validation.analysis
 
     seen = {}
 
@@ -80,7 +80,7 @@ def test_validate_full_reaches_every_check_with_its_settings(tmp_path, monkeypat
         raise _Stop
 
     for mod, name in ((mpsflow.run, "make_simulation"), (mpsflow.run, "run_case"),
-                      (mpsflow.validation, "column_onset_run"), (mpsflow.validation, "hydrostatic_run")):
+                      (mpsflow.validation.analysis, "column_onset_run"), (mpsflow.validation.analysis, "hydrostatic_run")):
         monkeypatch.setattr(mod, name, stop)
     real_case = V.Suite.case
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .particles import FLUID, ParticleSet
-from .refdata import load
+from ..particles import FLUID, ParticleSet
+from ..refdata import load
 
 #: RMS relative error allowed for the 2D dam-break front (Martin & Moyce, Koshizuka & Oka, T <= 3):
 #: the report's tolerance, used by the tests too (issue 2's target).
@@ -51,7 +51,7 @@ def dambreak_history(sim, column_width: float, t_nd_end: float, every: int = 10,
     """Step ``sim`` to T = t sqrt(2g/a) = t_nd_end, sampling the front and the column height at
     the back wall: returns (T, Z = x_front / a, h_wall / H0) with H0 the initial column height.
     ``check(stats)`` is called after every step (e.g. to stop an unstable run)."""
-    from .probes import Probes
+    from ..probes import Probes
 
     case = sim.case
     up = case.dim - 1
@@ -193,7 +193,7 @@ def column_onset_run(case, t_onset: float, t_later: float | None = None, check=N
     (per fluid particle, frame of the block: x from the wall, y up from the floor) and ``t``; with
     ``t_later``, also the mean acceleration there (``mean_later``, ``t_later``): the exact solution
     is for t = 0+ only, the fluid has moved g t_later² / 2 by then."""
-    from .run import make_simulation
+    from ..run import make_simulation
 
     if t_onset < case.time["dt"]:
         raise ValueError(f"t_onset = {t_onset} s is shorter than a step (dt = {case.time['dt']} s)")
@@ -257,7 +257,7 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
     displacement in l0 (``displacement``) with its starting depth below H in l0 (``start_depth``)
     and the active fluid particles before and after (``fluid_start``, ``fluid_end``; ``lost``
     those taken out)."""
-    from .run import make_simulation
+    from ..run import make_simulation
 
     sim = make_simulation(case, device, precision)
     p0 = sim.fetch()
