@@ -47,7 +47,7 @@ def _provenance(doc: dict) -> str:
     return f"{doc.get('date', doc.get('started', '?'))}, commit {doc.get('commit') or '?'}, {_machine(doc)}"
 
 
-def _percent_or_value(m: dict) -> str:
+def _value_with_unit(m: dict) -> str:
     return _g(m["value"], 3) + (f" {m['unit']}" if m.get("unit") else "")
 
 
@@ -75,7 +75,7 @@ def readme_status() -> str:
             if m["passed"] is None:
                 continue
             mark = "" if m["passed"] else " ✗"
-            out.append(f"  - {m['name']}: {_percent_or_value(m)} ({m['compare']} {_g(m['tolerance'])}){mark}")
+            out.append(f"  - {m['name']}: {_value_with_unit(m)} ({m['compare']} {_g(m['tolerance'])}){mark}")
     full = ROOT / "docs" / "validation" / "full" / "report.json"
     if full.exists():
         f = _load(full)

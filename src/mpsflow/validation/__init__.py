@@ -3,4 +3,3 @@
 is the command (``mpsflow.validate``)."""
 
 from .analysis import *  # noqa: F401,F403  (the measurement helpers, as ``mpsflow.validation.X``)
-from .analysis import FRONT_RMS_TOLERANCE  # noqa: F401
