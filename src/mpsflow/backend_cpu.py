@@ -145,6 +145,20 @@ def move(pos, vel, ptype, dt, out):
 
 
 @njit(parallel=True, cache=True)
+def move_walls(pos, body, shift, vwall, pos_out, vel_out):
+    """Wall and dummy particles of moving solids to the step's end, at its velocity (docs/method.md eq. 24)."""
+    for i in prange(body.shape[0]):
+        moves, x, y, z, u, v, w = op.moved_wall(i, pos, body, shift, vwall)
+        if moves:
+            pos_out[0, i] = x
+            pos_out[1, i] = y
+            pos_out[2, i] = z
+            vel_out[0, i] = u
+            vel_out[1, i] = v
+            vel_out[2, i] = w
+
+
+@njit(parallel=True, cache=True)
 def collision(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restitution, dt, vel_out, pos_inout):
     for i in prange(ptype.shape[0]):
         u, v, w = op.collision(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restitution)

@@ -188,6 +188,20 @@ def k_move(pos, vel, ptype, dt, out):
 
 
 @cuda.jit
+def k_move_walls(pos, body, shift, vwall, pos_out, vel_out):
+    i = cuda.grid(1)
+    if i < body.shape[0]:
+        moves, x, y, z, u, v, w = op.moved_wall(i, pos, body, shift, vwall)
+        if moves:
+            pos_out[0, i] = x
+            pos_out[1, i] = y
+            pos_out[2, i] = z
+            vel_out[0, i] = u
+            vel_out[1, i] = v
+            vel_out[2, i] = w
+
+
+@cuda.jit
 def k_collision(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restitution, vel_out):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
@@ -660,6 +674,7 @@ class CudaBackend:
         s.ndens = cuda.to_device(particles.number_density.astype(f))
         s.ptype = cuda.to_device(particles.ptype)
         s.id = cuda.to_device(particles.id)
+        s.body = cuda.to_device(particles.body)
         s.pos_star = cuda.to_device(particles.pos.astype(f))
         s.vel_star = cuda.device_array((3, n), dtype=f)
         s.vel_tmp = cuda.device_array((3, n), dtype=f)
@@ -700,7 +715,8 @@ class CudaBackend:
         p = ParticleSet(pos=s.pos.copy_to_host().astype(np.float64), vel=s.vel.copy_to_host().astype(np.float64),
                         pressure=s.pressure.copy_to_host().astype(np.float64),
                         number_density=s.ndens.copy_to_host().astype(np.float64),
-                        ptype=s.ptype.copy_to_host(), free_surface=s.surface.copy_to_host(), id=s.id.copy_to_host())
+                        ptype=s.ptype.copy_to_host(), free_surface=s.surface.copy_to_host(), id=s.id.copy_to_host(),
+                        body=s.body.copy_to_host())
         return p
 
     # -------------------------------------------------------------- stages
@@ -743,7 +759,7 @@ class CudaBackend:
             dst = cuda.device_array_like(src)
             k_gather3[nb_, TPB](src, dst, order)
             setattr(s, name, dst)
-        for name in ("pressure", "ndens", "ptype", "id", "bc", "surface", "b", "diag", "row_len"):
+        for name in ("pressure", "ndens", "ptype", "id", "body", "bc", "surface", "b", "diag", "row_len"):
             src = getattr(s, name)
             dst = cuda.device_array_like(src)
             k_gather[nb_, TPB](src, dst, order)
@@ -764,10 +780,20 @@ class CudaBackend:
         h = self.stats.copy_to_host()
         return math.sqrt(h[0]), math.sqrt(h[1]), int(round(h[2]))
 
-    def predict_positions(self, s) -> float:
+    def _move_walls(self, s, walls, pos_out, vel_out):
+        shift, vwall = (cuda.to_device(np.ascontiguousarray(a, dtype=np.float64)) for a in walls)
+        k_move_walls[_blocks(s.n), TPB](s.pos, s.body, shift, vwall, pos_out, vel_out)
+
+    def set_wall_velocity(self, s, velocity):
+        """Moving walls carry their step's velocity (bodies, 3) from the step's start."""
+        self._move_walls(s, (np.zeros_like(velocity), velocity), s.pos, s.vel)
+
+    def predict_positions(self, s, walls=None) -> float:
         pm = s.params
         nb_ = _blocks(s.n)
         k_move[nb_, TPB](s.pos, s.vel_star, s.ptype, pm.dt, s.pos_star)
+        if walls is not None:
+            self._move_walls(s, walls, s.pos_star, s.vel_star)
         if pm.collision:
             k_collision[nb_, TPB](s.pos_star, s.vel_star, s.ptype, *self._nbr(s), pm.collision_dist,
                                   pm.restitution, s.vel_tmp)
@@ -809,20 +835,22 @@ class CudaBackend:
         k_clip_and_zero[nb_, TPB](s.pressure, s.bc, pm.clip)
         return it, res
 
-    def correct_velocity_and_position(self, s):
+    def correct_velocity_and_position(self, s, walls=None):
         pm = s.params
         nb_ = _blocks(s.n)
         k_gradient_correction[nb_, TPB](s.pos_star, s.vel_star, s.pressure, s.ptype, *self._nbr(s), pm.re_n,
                                         pm.d_over_n0, pm.gradient_form, pm.dt, pm.rho, s.vel)
         k_move[nb_, TPB](s.pos, s.vel, s.ptype, pm.dt, s.pos_star)
+        if walls is not None:
+            self._move_walls(s, walls, s.pos_star, s.vel)
         s.pos, s.pos_star = s.pos_star, s.pos
         vmax, _, surf = self._stats(s, s.pos, s.pos, s.vel)
         return vmax, surf
 
-    def remove_escaped_particles(self, s) -> int:
+    def remove_escaped_particles(self, s, offset=None) -> int:
         lo, hi = s.domain.lo, s.domain.hi
         self.stats.copy_to_device(np.zeros(4))
-        so = s.domain.solid_origin
+        so = s.domain.solid_origin if offset is None else s.domain.solid_origin + offset
         k_remove_escaped[_blocks(s.n), TPB](s.pos, s.vel, s.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2],
                                              s.solid, so[0], so[1], so[2], 1.0 / s.domain.l0, self.stats)
         return int(round(self.stats.copy_to_host()[0]))

@@ -119,17 +119,24 @@ class CpuBackend:
             s.nbr_count = s.nbr_count[order].copy()
         s.pos_star = s.p.pos.copy()
 
+    def set_wall_velocity(self, s: CpuState, velocity):
+        """Moving walls carry their step's velocity (bodies, 3) from the step's start."""
+        k.move_walls(s.p.pos, s.p.body, np.zeros_like(velocity), velocity, s.p.pos, s.p.vel)
+
     def viscosity_and_gravity(self, s: CpuState):
         pm = s.params
         gx, gy, gz = pm.gravity
         k.viscosity_gravity(s.p.pos, s.p.vel, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_lap, pm.lap_coef,
                             pm.nu, pm.dt, gx, gy, gz, s.vel_star)
 
-    def predict_positions(self, s: CpuState) -> float:
-        """r* = r + dt V*, then collisions; returns the largest displacement since the
-        neighbour list was built."""
+    def predict_positions(self, s: CpuState, walls=None) -> float:
+        """r* = r + dt V*, moving walls to the step's end (``walls``: the bodies' (shift,
+        velocity), :meth:`mpsflow.motion.WallMotions.step`), then collisions; returns the largest
+        fluid displacement since the neighbour list was built."""
         pm = s.params
         k.move(s.p.pos, s.vel_star, s.p.ptype, pm.dt, s.pos_star)
+        if walls is not None:
+            k.move_walls(s.p.pos, s.p.body, walls[0], walls[1], s.pos_star, s.vel_star)
         if pm.collision:
             k.collision(s.pos_star, s.vel_star, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.collision_dist,
                         pm.restitution, pm.dt, s.vel_tmp, s.pos_star)
@@ -176,18 +183,22 @@ class CpuBackend:
         k.clip_and_zero(s.p.pressure, s.bc, pm.clip)
         return it, res
 
-    def correct_velocity_and_position(self, s: CpuState):
+    def correct_velocity_and_position(self, s: CpuState, walls=None):
         pm = s.params
         k.gradient_correction(s.pos_star, s.vel_star, s.p.pressure, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1,
                               pm.re_n, pm.d_over_n0, pm.gradient_form, pm.dt, pm.rho, s.p.vel)
         k.move(s.p.pos, s.p.vel, s.p.ptype, pm.dt, s.pos_star)  # r^{n+1} = r^n + dt V^{n+1}
+        if walls is not None:  # the same positions as predict_positions gave them
+            k.move_walls(s.p.pos, s.p.body, walls[0], walls[1], s.pos_star, s.p.vel)
         s.p.pos, s.pos_star = s.pos_star, s.p.pos
         vmax, _, surf = k.fluid_stats(s.p.pos, s.p.pos, s.p.vel, s.p.ptype, s.p.free_surface)
         return float(vmax), int(surf)
 
-    def remove_escaped_particles(self, s: CpuState) -> int:
+    def remove_escaped_particles(self, s: CpuState, offset=None) -> int:
+        """Fluid out of the domain or inside a solid; ``offset``: the tank's displacement (its
+        solid grid moves with it)."""
         d = s.domain
-        lo, hi, so = d.lo, d.hi, d.solid_origin
+        lo, hi, so = d.lo, d.hi, d.solid_origin if offset is None else d.solid_origin + offset
         return int(k.remove_escaped(s.p.pos, s.p.vel, s.p.ptype, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2],
                                     d.solid, so[0], so[1], so[2], 1.0 / d.l0))
 

@@ -57,6 +57,21 @@ def _layers(v):
     return None if 0 <= v <= 6 else "must be an integer in [0, 6]"
 
 
+def _motion_keys(what: str) -> dict[str, Key]:
+    """Keys of a prescribed motion (docs/method.md §6, :mod:`mpsflow.motion`), for [tank] and [[obstacle]]."""
+    return {
+        "motion": Key("choice", "none", f"prescribed translation of the {what} (docs/method.md §6): 'none', 'linear' (velocity from start_time to stop_time), 'harmonic' (amplitude, period, axis, phase) or 'table' (a CSV file of t, dx, dy[, dz])", choices=("none", "linear", "harmonic", "table")),
+        "velocity": Key("vec", None, "motion = 'linear': velocity [m/s]"),
+        "start_time": Key("float", 0.0, "motion = 'linear': time the motion starts [s]", _non_negative),
+        "stop_time": Key("float", None, "motion = 'linear': time it stops [s]; default never"),
+        "amplitude": Key("float", None, "motion = 'harmonic': amplitude A [m] of d = A axis (sin(2 pi t / period + phase) - sin(phase))"),
+        "period": Key("float", None, "motion = 'harmonic': period [s]"),
+        "axis": Key("vec", None, "motion = 'harmonic': direction (normalised)"),
+        "phase": Key("float", 0.0, "motion = 'harmonic': phase [rad]"),
+        "table": Key("str", None, "motion = 'table': CSV file of rows t, dx, dy (2D) or t, dx, dy, dz (3D) [s, m], relative to the case file; displacement 0 at t = 0, linear between rows, held beyond the last; copied into the run folder"),
+    }
+
+
 # Defaults, documented in one place. Radii are in units of the particle spacing l0.
 SCHEMA: dict[str, dict[str, Key]] = {
     "case": {
@@ -109,6 +124,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "tank": {
         "inner_min": Key("vec", REQUIRED, "lower corner of the tank's inside [m]"),
         "inner_max": Key("vec", REQUIRED, "upper corner of the tank's inside [m]; the top is open"),
+        **_motion_keys("tank, its walls and the obstacles without a motion of their own"),
     },
     "bend": {  # instead of [tank]: the dam break through a 90° bend (docs/bend/README.md); 3D only
         "water_depth": Key("float", REQUIRED, "depth of the water at rest in the reservoir [m]", _positive),
@@ -138,6 +154,7 @@ TABLE_SCHEMA: dict[str, dict[str, Key]] = {
     "obstacle": {
         "min": Key("vec", REQUIRED, "lower corner of a solid box inside the tank [m]"),
         "max": Key("vec", REQUIRED, "upper corner [m]"),
+        **_motion_keys("obstacle (a gate, a piston: a moving obstacle's walls are its own box's outer layers)"),
     },
     "pressure_probe": {
         "name": Key("str", REQUIRED, "column name in probes.csv"),
@@ -401,6 +418,7 @@ def _check_consistency(case: Case):
         for a in range(dim):
             if ob["max"][a] <= ob["min"][a]:
                 raise _err(p, f"obstacle[{j}].max", f"must exceed obstacle[{j}].min along axis {a}")
+    _check_motions(case, lo, hi)
     # Courant check: a free fall from the highest fluid to the floor must stay near courant_max.
     height = fluid_top(d, dim)
     vmax = math.sqrt(2.0 * gmag * height) if gmag > 0 else 0.0
@@ -422,6 +440,52 @@ def _check_consistency(case: Case):
     names = [x["name"] for x in d["pressure_probe"]] + [x["name"] for x in d["level_gauge"]]
     if len(set(names)) != len(names):
         raise _err(p, "pressure_probe.name", "probe and gauge names must be unique")
+
+
+def _check_motions(case: Case, lo, hi) -> None:
+    """Moving walls (docs/method.md §6): every motion complete and readable (:mod:`mpsflow.motion`);
+    a moving obstacle stays inside the tank's inside (upward: below the domain's top, the rim plus
+    the room for splashes) over [0, time.end_time], relative to the tank when the tank moves too;
+    no wall moves more than method.courant_max l0 in a step."""
+    import numpy as np
+
+    from . import motion as mo
+
+    d, p, dim, l0 = case.data, case.path, case.dim, case.l0
+    if not any(sec.get("motion", "none") != "none" for sec in [d["tank"]] + d["obstacle"]):
+        return
+    bodies = mo.WallMotions(case)
+    t_end, dt, up = d["time"]["end_time"], d["time"]["dt"], dim - 1
+    splash = (hi[up] - lo[up]) if d["tank"].get("enabled") else d["bend"]["reservoir_height"]
+    times = {k: (None if m is None else m.samples(t_end)) for k, m in enumerate(bodies.motions)}
+    samples = {k: (None if v is None else v[1]) for k, v in times.items()}
+    tank = samples[0]
+    for j, ob in enumerate(d["obstacle"]):
+        if ob["motion"] == "none":
+            continue
+        key = f"obstacle[{j}]"
+        rel = samples[j + 1] if tank is None else (
+            np.stack([bodies.motions[j + 1].displacement(t) - bodies.motions[0].displacement(t) for t in
+                      np.union1d(times[0][0], times[j + 1][0])], axis=1))
+        for a in range(dim):
+            top = hi[a] + (splash if a == up else 0.0)
+            if ob["min"][a] < lo[a] - 1e-9 * l0 or ob["max"][a] > hi[a] + 1e-9 * l0:
+                raise _err(p, f"{key}.min", "a moving obstacle must start inside the tank's inside "
+                           "(tank.inner_min..inner_max); move it inside")
+            if ob["min"][a] + rel[a].min() < lo[a] - 1e-9 * l0 or ob["max"][a] + rel[a].max() > top + 1e-9 * l0:
+                raise _err(p, f"{key}.motion", f"moves the obstacle through the tank's walls or out of the "
+                           f"domain along axis {a} before time.end_time ({ob['min'][a] + rel[a].min():.4g} .. "
+                           f"{ob['max'][a] + rel[a].max():.4g} m, allowed {lo[a]:.4g} .. {top:.4g} m); "
+                           "reduce its travel or stop it earlier (stop_time)")
+    for k, m in enumerate(bodies.motions):
+        if times[k] is None:
+            continue
+        ts, s = times[k]
+        speed = float((np.sqrt((np.diff(s, axis=1) ** 2).sum(axis=0)) / np.diff(ts)).max()) if ts.size > 1 else 0.0
+        key = "tank" if k == 0 else f"obstacle[{k - 1}]"
+        if speed * dt > d["method"]["courant_max"] * l0 * 1.0001 and (k == 0 or d["obstacle"][k - 1]["motion"] != "none"):
+            raise _err(p, "time.dt", f"{key} moves up to {speed * dt / l0:.3g} l0 per step, above method.courant_max "
+                       f"= {d['method']['courant_max']:g}; use time.dt <= {d['method']['courant_max'] * l0 / speed:.3g} s")
 
 
 def parse_value(text: str):

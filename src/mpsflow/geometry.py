@@ -201,31 +201,45 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
     if npts > 400_000_000 or npts * 12 > 0.5 * ram:
         raise CaseError(f"{case.path}: [case.spacing] l0 = {l0:g} m gives a lattice of {npts:,} points; "
                         "that is beyond this machine's memory, use a coarser spacing")
+    wl, dl = case.walls["wall_layers"], case.walls["dummy_layers"]
     open_mask = np.zeros(shape, dtype=bool)
     for blo, bhi in boxes:
         open_mask |= _inside(lat, blo[:dim], bhi[:dim])
-    for ob in case.obstacle:
-        open_mask &= ~_inside(lat, np.array(ob["min"]), np.array(ob["max"]))
-    depth = classify_solid(open_mask, case.walls["wall_layers"], case.walls["dummy_layers"])
+    # the solid each point belongs to (docs/method.md §6): 0 the tank, k + 1 obstacle k. A fixed
+    # obstacle is cut out of the open space; a moving one is not (the tank's walls under and beside
+    # it stay complete for when it has moved away) and gets its own layers inside its box.
+    body = np.zeros(shape, dtype=np.int32)
+    moving = np.zeros(shape, dtype=np.int8)  # 0, or the layer depth of a moving obstacle's point
+    for j, ob in enumerate(case.obstacle):
+        box = _inside(lat, np.array(ob["min"]), np.array(ob["max"]))
+        body[box] = j + 1
+        if ob["motion"] == "none":
+            open_mask &= ~box
+        else:
+            own = classify_solid(~box, wl, dl)
+            moving[box] = own[box]
+    depth = classify_solid(open_mask, wl, dl)
+    depth[moving > 0] = moving[moving > 0]
+    open_fluid = open_mask & ~(body > 0)  # no fluid inside an obstacle's box, moving or not
     fluid = np.zeros_like(open_mask)
     blocks = list(case.fluid)
     if case.bend.get("enabled"):
         b = case.bend
         blocks.append({"min": [0.0, 0.0, 0.0], "max": [b["reservoir_length"], b["reservoir_width"], b["water_depth"]]})
     close_packed = case.data["case"]["fluid_lattice"] == "close_packed"
-    solid_particle = (depth >= 1) & (depth <= case.walls["wall_layers"] + case.walls["dummy_layers"])
-    extra = _close_packed_fluid(lat, blocks, open_mask, solid_particle) if close_packed else np.zeros((dim, 0))
+    solid_particle = (depth >= 1) & (depth <= wl + dl)
+    extra = _close_packed_fluid(lat, blocks, open_fluid, solid_particle) if close_packed else np.zeros((dim, 0))
     if not close_packed:
         for blk in blocks:
             fluid |= _inside(lat, np.array(blk["min"]), np.array(blk["max"]))
-        fluid &= open_mask
+        fluid &= open_fluid
     if not fluid.any() and extra.shape[1] == 0:
         raise CaseError(f"{case.path}: [fluid] the fluid blocks contain no particle at spacing {l0:g} m; "
                         "make them larger than l0 or refine case.spacing")
     ptype = np.full(open_mask.shape, 255, dtype=np.uint8)
     ptype[fluid] = FLUID
-    ptype[(depth >= 1) & (depth <= case.walls["wall_layers"])] = WALL
-    ptype[depth > case.walls["wall_layers"]] = DUMMY
+    ptype[(depth >= 1) & (depth <= wl)] = WALL
+    ptype[(depth > wl) & (depth <= wl + dl)] = DUMMY
     keep = ptype != 255
     n_particles = int(np.count_nonzero(keep)) + extra.shape[1]
     need = n_particles * BYTES_PER_PARTICLE[dim]
@@ -237,15 +251,23 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
     for a in range(dim):
         pos[a, :len(idx[0])] = lat.origin[a] + l0 * idx[a]
     pos[:dim, len(idx[0]):] = extra
-    particles = ParticleSet.from_points(pos, np.concatenate([ptype[keep], np.full(extra.shape[1], FLUID, np.uint8)]))
+    types = np.concatenate([ptype[keep], np.full(extra.shape[1], FLUID, np.uint8)])
+    bodies = np.concatenate([np.where(ptype[keep] == FLUID, -1, body[keep]), np.full(extra.shape[1], -1)])
+    particles = ParticleSet.from_points(pos, types, body=bodies)
     dlo = np.zeros(3)
     dhi = np.zeros(3)
     dlo[:dim] = lat.origin - l0
     dhi[:dim] = lat.origin + l0 * (np.array(shape) - 1) + l0
     dhi[dim - 1] += splash  # room for splashes above the rim
+    if case.tank.get("enabled") and case.tank["motion"] != "none":  # the domain holds the tank's whole travel
+        from .motion import from_section
+
+        _, d = from_section(case.tank, "tank", case.path, dim).samples(case.time["end_time"])
+        dlo += np.minimum(d.min(axis=1), 0.0)
+        dhi += np.maximum(d.max(axis=1), 0.0)
     if dim == 2:
         dlo[2], dhi[2] = -l0, l0
-    solid = (~open_mask) & ((depth == 0) | (depth > case.walls["wall_layers"]))
+    solid = (~open_mask) & ((depth == 0) | (depth > wl))
     solid3 = solid.reshape(solid.shape + (1,) * (3 - dim)).astype(np.uint8)
     sorigin = np.zeros(3)
     sorigin[:dim] = lat.origin

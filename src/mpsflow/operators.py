@@ -70,6 +70,18 @@ def advance(i, pos, vel, ptype, dt):
 
 
 @register_jitable
+def moved_wall(i, pos, body, shift, vwall):
+    """docs/method.md eq. (24): a wall or dummy particle of body b = body[i] >= 0 moves by the
+    step's shift of its body, r + d(t^{n+1}) - d(t^n), with the step's mean velocity of it.
+    Returns (moves, x, y, z, u, v, w); fluid (body -1) does not move here."""
+    b = body[i]
+    if b < 0:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    return (True, pos[0, i] + shift[b, 0], pos[1, i] + shift[b, 1], pos[2, i] + shift[b, 2],
+            vwall[b, 0], vwall[b, 1], vwall[b, 2])
+
+
+@register_jitable
 def corrected_velocity(i, vel_star, ptype, gx, gy, gz, dt_over_rho):
     """docs/method.md eq. (14): V^{n+1} = V* - (dt/rho) <grad P^{n+1}> for fluid; walls at rest."""
     if ptype[i] == FLUID:

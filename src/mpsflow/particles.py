@@ -32,9 +32,15 @@ class ParticleSet:
     ptype: np.ndarray  # (N,) uint8
     free_surface: np.ndarray  # (N,) uint8: 1 = flagged by the free-surface test (docs/method.md §3)
     id: np.ndarray  # (N,) int64
+    body: np.ndarray = None  # (N,) int32: the solid a wall or dummy particle belongs to (0 the tank, k + 1
+    # obstacle k; docs/method.md §6); -1 for fluid. Default: fluid -1, every other particle 0.
+
+    def __post_init__(self):
+        if self.body is None:
+            self.body = np.where((self.ptype == FLUID) | (self.ptype == GHOST), -1, 0).astype(np.int32)
 
     @classmethod
-    def from_points(cls, pos: np.ndarray, ptype: np.ndarray, dtype=np.float64) -> "ParticleSet":
+    def from_points(cls, pos: np.ndarray, ptype: np.ndarray, dtype=np.float64, body=None) -> "ParticleSet":
         n = pos.shape[1]
         return cls(
             pos=np.ascontiguousarray(pos, dtype=dtype),
@@ -44,6 +50,7 @@ class ParticleSet:
             ptype=np.ascontiguousarray(ptype, dtype=np.uint8),
             free_surface=np.zeros(n, dtype=np.uint8),
             id=np.arange(n, dtype=np.int64),
+            body=None if body is None else np.ascontiguousarray(body, dtype=np.int32),
         )
 
     @property
@@ -59,5 +66,5 @@ class ParticleSet:
         """Reorder every array by ``order`` (a permutation), in place of the old arrays."""
         self.pos = np.ascontiguousarray(self.pos[:, order])
         self.vel = np.ascontiguousarray(self.vel[:, order])
-        for name in ("pressure", "number_density", "ptype", "free_surface", "id"):
+        for name in ("pressure", "number_density", "ptype", "free_surface", "id", "body"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))

@@ -85,6 +85,28 @@ def make_simulation(case: Case, device: str = "cpu", precision: str = "float64")
     return sim
 
 
+def copy_motion_tables(case: Case, out: Path) -> list:
+    """Motion tables (docs/method.md §6) into ``out/motion/``, and the case's paths to those copies
+    (relative to ``out``), so that the run folder's case.toml (a resumed run's case) holds all it
+    needs. Returns (case entry, copy) pairs."""
+    import shutil
+
+    from .motion import table_files
+
+    copies = []
+    for section, j in table_files(case.data):
+        entry = case.data[section] if j is None else case.data[section][j]
+        src = Path(entry["table"])
+        if not src.is_absolute():
+            src = Path(case.path).parent / src
+        name = f"{section}{'' if j is None else j}_{src.name}"
+        (out / "motion").mkdir(exist_ok=True)
+        shutil.copyfile(src, out / "motion" / name)
+        entry["table"] = f"motion/{name}"
+        copies.append((entry, out / "motion" / name))
+    return copies
+
+
 def check_stability(sim: Simulation, st) -> None:
     """Raise :class:`Unstable` on NaN/Inf, a speed or Courant number over its limit, or a PPE solve
     that ended above its tolerance (iteration cap reached, or CG broke down)."""
@@ -171,7 +193,10 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
     if not resume:
         run_intervals(case, steps * dt)  # written into case.toml: a resumed run keeps them
         prepare_out_dir(out, overwrite)
+        copies = copy_motion_tables(case, out)
         atomic_write(out / "case.toml", f"# case as run (from {case.path}; overrides: {case.overrides})\n" + case.to_toml())
+        for entry, copy in copies:  # this run reads the copies too
+            entry["table"] = str(copy.resolve())
     counts = particles.counts()
     summary = {
         "case": case.case["name"], "version": __version__, "device": backend.name,

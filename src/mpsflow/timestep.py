@@ -1,9 +1,11 @@
 """The semi-implicit MPS time step (docs/method.md §4) as a short list of named physical stages.
 
     step():
+        (moving walls: their velocity for the step)                           eq. (24)
         build_neighbours()                  one cell list + neighbour list per step, at r^n
         viscosity_and_gravity()             V* = V^n + dt (nu lap V + g)          eq. (11)
-        predict_positions()                 r* = r^n + dt V*   (+ collisions)     eq. (12)
+        predict_positions()                 r* = r^n + dt V*, walls to d(t^{n+1}),
+                                            collisions                        eq. (12), (24)
         number_density_and_free_surface()   n*, surface test                      eq. (4), (8)-(10)
         solve_pressure()                    PPE with the mixed source             eq. (13)
         correct_velocity_and_position()     V^{n+1}, r^{n+1}                      eq. (14), (15)
@@ -146,11 +148,16 @@ class Simulation:
     skin: float = 0.0  # the current neighbour list's skin (Parameters.skin_for); 0: no list yet
     lost_at_build: int = 0  # lost particles when the list was built
     reordered_at: int = 0  # step of the last reordering by cell
+    walls_built_at: float = 0.0  # the time the moving walls stood where the neighbour list was built
     stage_seconds: dict = field(default_factory=lambda: {s: 0.0 for s in STAGES})
 
     def __post_init__(self):
+        from .motion import WallMotions
+
         if self.params is None:
             self.params = Parameters.from_case(self.case)
+        self.motions = WallMotions(self.case)  # prescribed wall motion (docs/method.md §6)
+        self.walls = None  # this step's (shift, velocity) of the bodies, when some move
         if self.backend is None:
             from .backends import make_backend
 
@@ -164,6 +171,9 @@ class Simulation:
         st = StepStats(step=self.step_count + 1, time=(self.step_count + 1) * self.params.dt)
         if self.backend.name == "cpu":
             threads.SHARE.adapt()  # share the cores with other stepping runs
+        if self.motions.moving:  # docs/method.md §6: the walls move with their step's velocity
+            self.walls = self.motions.step(self.step_count * self.params.dt, st.time)
+            self.backend.set_wall_velocity(self.state, self.walls[1])
         self._timed("neighbours", self.build_neighbours, st)
         self._timed("viscosity", self.viscosity_and_gravity)
         self._timed("predict", self.predict_positions, st)
@@ -185,8 +195,11 @@ class Simulation:
         p = self.params
         fresh = self.step_count > 0 and self.last.step == self.step_count  # else: start or resume
         speed = self.last.max_speed if fresh else self._initial_speed()
+        t_now = self.step_count * p.dt
+        if self.walls is not None:  # moving walls: their speed this step, their travel since the build
+            speed = max(speed, float(np.sqrt((self.walls[1] ** 2).sum(axis=1)).max()))
         if fresh and self.skin > 0.0 and self.last.lost_particles == self.lost_at_build:
-            drift = self.backend.drift_since_build(self.state)
+            drift = max(self.backend.drift_since_build(self.state), self._wall_travel(t_now))
             if drift + 0.5 * p.skin_for(speed, floor=False) <= 0.5 * self.skin:
                 if st is not None:
                     st.neighbour_list_reused = True
@@ -196,6 +209,7 @@ class Simulation:
             self.reordered_at = self.step_count
         self.skin = p.skin_for(speed)
         self.lost_at_build = self.last.lost_particles if fresh else int((self.particles.ptype == GHOST).sum())
+        self.walls_built_at = t_now
         self.backend.build_neighbours(self.state, reorder=reorder, radius=p.list_radius(self.skin))
 
     def list_state(self) -> tuple[dict, np.ndarray | None]:
@@ -203,7 +217,7 @@ class Simulation:
         last reordering, the lost count at its build, the last step's statistics (JSON), and the
         positions it was built at (None before the first step)."""
         meta = {"skin": self.skin, "reordered_at": self.reordered_at, "lost_at_build": self.lost_at_build,
-                "last": dataclasses.asdict(self.last)}
+                "walls_built_at": self.walls_built_at, "last": dataclasses.asdict(self.last)}
         return meta, (self.backend.build_positions(self.state) if self.skin > 0.0 else None)
 
     def restore_list_state(self, meta: dict, pos_build: np.ndarray | None) -> None:
@@ -212,6 +226,7 @@ class Simulation:
         that wrote the checkpoint."""
         self.skin, self.reordered_at = float(meta["skin"]), int(meta["reordered_at"])
         self.lost_at_build = int(meta["lost_at_build"])
+        self.walls_built_at = float(meta.get("walls_built_at", 0.0))
         self.last = StepStats(**meta["last"])
         if self.skin > 0.0 and pos_build is not None:
             self.backend.rebuild_at(self.state, pos_build, self.params.list_radius(self.skin))
@@ -220,10 +235,13 @@ class Simulation:
         self.backend.viscosity_and_gravity(self.state)
 
     def predict_positions(self, st: StepStats):
-        moved = self.backend.predict_positions(self.state)
+        moved = self.backend.predict_positions(self.state, walls=self.walls)
+        if self.walls is not None:
+            moved = max(moved, self._wall_travel(st.time))
         if 2.0 * moved > self.skin:  # a particle outran the neighbour list's skin since its build
             p = self.params
             self.skin = p.skin
+            self.walls_built_at = st.time
             self.backend.build_neighbours(self.state, reorder=False, at_star=True, radius=p.list_radius(self.skin))
             st.neighbour_rebuilds += 1
 
@@ -237,13 +255,21 @@ class Simulation:
         st.ppe_iterations, st.ppe_residual = self.backend.solve_pressure(self.state)
 
     def correct_velocity_and_position(self, st: StepStats):
-        st.max_speed, st.surface_particles = self.backend.correct_velocity_and_position(self.state)
+        st.max_speed, st.surface_particles = self.backend.correct_velocity_and_position(self.state, walls=self.walls)
         st.courant = st.max_speed * self.params.dt / self.params.l0
 
     def remove_escaped_particles(self, st: StepStats):
-        st.lost_particles = self.backend.remove_escaped_particles(self.state)
+        offset = self.motions.displacement(st.time)[0] if self.walls is not None else None  # the tank's
+        st.lost_particles = self.backend.remove_escaped_particles(self.state, offset=offset)
 
     # ------------------------------------------------------------------ helpers
+    def _wall_travel(self, t: float) -> float:
+        """Largest distance a moving wall has travelled between the neighbour list's build and t."""
+        if not self.motions.moving:
+            return 0.0
+        d = self.motions.displacement(t) - self.motions.displacement(self.walls_built_at)
+        return float(np.sqrt((d ** 2).sum(axis=1)).max())
+
     def _initial_speed(self) -> float:
         """Largest fluid speed of the particles the run starts from (host copy)."""
         p = self.particles

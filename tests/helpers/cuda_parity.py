@@ -18,11 +18,15 @@ from mpsflow.run import make_simulation
 
 def tiny_case(dim: int, solver: str = "jacobi_cg"):
     """``solver``: a method.solver value, or 'mg_cg:LEVEL' with method.multigrid_particle_level;
-    a '+mirror' suffix sets method.free_surface = 'mirror'."""
+    a '+mirror' suffix sets method.free_surface = 'mirror'; '+moving' (2D) lifts a gate out of the
+    water (an obstacle in linear motion) in a tank that oscillates sideways (harmonic)."""
     raw = _tiny_raw(dim)
-    solver, plus, surface = solver.partition("+")
-    if plus:
-        raw["method"]["free_surface"] = surface
+    solver, plus, extra = solver.partition("+")
+    if extra == "mirror":
+        raw["method"]["free_surface"] = extra
+    elif extra == "moving":
+        raw["tank"] |= {"motion": "harmonic", "amplitude": 0.003, "period": 0.02, "axis": [1.0, 0.0]}
+        raw["obstacle"] = [{"min": [0.05, 0.0], "max": [0.08, 0.10], "motion": "linear", "velocity": [0.0, 1.5]}]
     solver, _, level = solver.partition(":")
     raw["method"]["solver"] = solver
     if level:
@@ -61,6 +65,7 @@ def main():
             print(json.dumps(compare(dim, 3, "float64", "mg_cg:v_cycle")), flush=True)
         # the mirror in 2D only: the 3D tiny block still has every pressure clipped to 0 at step 3
         print(json.dumps(compare(2, 3, "float64", "mg_cg+mirror")), flush=True)
+        print(json.dumps(compare(2, 3, "float64", "mg_cg+moving")), flush=True)
         return
     dim, steps = int(sys.argv[1]), int(sys.argv[2])
     precision = sys.argv[3] if len(sys.argv) > 3 else "float64"
@@ -74,6 +79,8 @@ def compare(dim, steps, precision, solver="jacobi_cg"):
     results = {}
     for device in ("cpu", "cuda"):
         sim = make_simulation(case, device=device, precision=precision if device == "cuda" else "float64")
+        start = sim.fetch()
+        start_pos = start.pos[:, np.argsort(start.id)].copy()
         its = []
         for _ in range(steps):
             its.append(sim.step().ppe_iterations)
@@ -82,6 +89,8 @@ def compare(dim, steps, precision, solver="jacobi_cg"):
         results[device] = (p.pos[:, o], p.vel[:, o], p.pressure[o], p.ptype[o], its, sim.backend.name,
                            p.free_surface[o])
         if device == "cuda":
+            moving = p.body[o] >= 0
+            out["wall_travel"] = float(np.abs(p.pos[:, o][:, moving] - start_pos[:, moving]).max())
             out["list_regrowths"] = sim.state.list_regrowths
             out["list_width"] = sim.state.capacity
     (pc, vc, prc, tc, itc, _, fc), (pg, vg, prg, tg, itg, name, fg) = results["cpu"], results["cuda"]

@@ -1,0 +1,199 @@
+"""Walls with a prescribed motion (docs/method.md §6, mpsflow.motion): a gate that leaves the water
+upward, a tank that translates; checkpoints of moving walls; bad motion input."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mpsflow import checkpoint
+from mpsflow.cli import main
+from mpsflow.config import validate
+from mpsflow.geometry import build_particles
+from mpsflow.motion import Motion
+from mpsflow.output import read_vtu
+from mpsflow.particles import FLUID
+from mpsflow.timestep import Simulation
+
+GATE_CASE = """
+[case]
+name = "gate"
+dimension = 2
+spacing = 0.02
+[time]
+dt = 0.001
+end_time = 0.3
+[tank]
+inner_min = [0.0, 0.0]
+inner_max = [0.8, 0.5]
+[[fluid]]
+min = [0.0, 0.0]
+max = [0.3, 0.3]
+[[pressure_probe]]
+name = "p_gate"
+position = [0.3, 0.05]
+[[obstacle]]
+min = [0.3, 0.0]
+max = [0.36, 0.36]
+"""
+LIFT = 'motion = "linear"\nvelocity = [0.0, 2.0]\nstop_time = 0.1\n'
+
+
+def _gate(motion=LIFT, **extra):
+    import tomllib
+
+    raw = tomllib.loads(GATE_CASE + motion)
+    for k, v in extra.items():
+        sec, key = k.split("__")
+        raw[sec][key] = v
+    return validate(raw, path="gate.toml")
+
+
+def test_a_gate_moves_as_prescribed_and_lets_the_water_out():
+    case = _gate()
+    particles, domain = build_particles(case)
+    start = particles.pos.copy()
+    gate = particles.body == 1
+    tank = particles.body == 0
+    # the gate: a slab of 3 l0 (wall, dummy, wall), inside its box; the floor under it is complete
+    assert gate.sum() == 3 * 18 and (particles.ptype[gate] != FLUID).all()
+    floor_top = tank & np.isclose(particles.pos[1], -0.01) & (particles.pos[0] > 0.3) & (particles.pos[0] < 0.36)
+    assert floor_top.sum() == 3 and (particles.ptype[floor_top] == 1).all()  # wall particles, in the PPE
+    sim = Simulation(case, particles, domain)
+    sim.initialise_pressure()
+    for n in range(1, 151):
+        sim.step()
+        if n in (40, 150):
+            p = sim.fetch()
+            t = n * case.time["dt"]
+            lift = 2.0 * min(t, 0.1)
+            o = np.argsort(p.id)
+            pos, vel = p.pos[:, o], p.vel[:, o]
+            np.testing.assert_allclose(pos[1, gate] - start[1, gate], lift, atol=1e-12)
+            np.testing.assert_array_equal(pos[0, gate], start[0, gate])
+            np.testing.assert_allclose(vel[1, gate], 2.0 if t < 0.1 else 0.0, atol=1e-12)
+            np.testing.assert_array_equal(pos[:, tank], start[:, tank])  # the tank stays
+    fluid = p.ptype == FLUID
+    assert p.pos[0, fluid].max() > 0.36 + 0.05  # the water has run out under the lifted gate
+    assert sim.last.lost_particles == 0
+
+
+def _still_tank(velocity, viscosity):
+    raw = {
+        "case": {"dimension": 2, "spacing": 0.02, "fluid_lattice": "close_packed"},
+        "physics": {"viscosity": viscosity},
+        "time": {"dt": 0.002, "end_time": 0.4},
+        "tank": {"inner_min": [0.0, 0.0], "inner_max": [0.3, 0.3]},
+        "fluid": [{"min": [0.0, 0.0], "max": [0.3, 0.14]}],
+    }
+    if velocity:
+        raw["tank"] |= {"motion": "linear", "velocity": [velocity, 0.0]}
+    case = validate(raw)
+    particles, domain = build_particles(case)
+    particles.vel[0, particles.ptype == FLUID] = velocity  # the water moves with its tank
+    return Simulation(case, particles, domain)
+
+
+def test_a_tank_in_uniform_motion_carries_its_water_unchanged():
+    """Galilean invariance: a tank translating at U with its water at U is the still tank moved by
+    U t. The walls' velocity must enter the viscosity, the PPE's divergence and the collisions for
+    this to hold; a strong viscosity (1e-3 m²/s) makes the no-slip part count."""
+    U, steps = 0.4, 100
+    still, moving = _still_tank(0.0, 1e-3), _still_tank(U, 1e-3)
+    for _ in range(steps):
+        still.step()
+        moving.step()
+    pa, pb = still.fetch(), moving.fetch()
+    oa, ob = np.argsort(pa.id), np.argsort(pb.id)
+    t = steps * still.params.dt
+    shift = np.array([[U * t], [0.0], [0.0]])
+    np.testing.assert_allclose(pb.pos[:, ob] - shift, pa.pos[:, oa], atol=1e-9)
+    np.testing.assert_allclose(pb.vel[0, ob][pb.ptype[ob] == FLUID] - U, pa.vel[0, oa][pa.ptype[oa] == FLUID],
+                               atol=1e-7)
+    scale = float(np.abs(pa.pressure).max())
+    assert scale > 500.0  # hydrostatic: the pressure really was compared
+    np.testing.assert_allclose(pb.pressure[ob], pa.pressure[oa], atol=1e-6 * scale)
+    assert moving.domain.hi[0] - still.domain.hi[0] == pytest.approx(U * 0.4)  # the domain holds the travel
+
+
+def test_motion_kinds_start_at_zero_and_follow_their_formula():
+    lin = Motion("linear", velocity=np.array([1.0, 2.0, 0.0]), start=0.1, stop=0.3)
+    np.testing.assert_allclose(lin.displacement(0.05), 0.0)
+    np.testing.assert_allclose(lin.displacement(0.2), [0.1, 0.2, 0.0])
+    np.testing.assert_allclose(lin.displacement(1.0), [0.2, 0.4, 0.0])
+    har = Motion("harmonic", amplitude=0.02, period=0.5, axis=np.array([1.0, 0.0, 0.0]), phase=0.3)
+    np.testing.assert_allclose(har.displacement(0.0), 0.0, atol=1e-15)
+    np.testing.assert_allclose(har.displacement(0.1)[0], 0.02 * (math.sin(2 * math.pi * 0.2 + 0.3) - math.sin(0.3)))
+    t, d = har.samples(1.0)
+    assert d[0].max() == pytest.approx(0.02 * (1 - math.sin(0.3)), rel=1e-12)  # the extremes are sampled
+    tab = Motion("table", table_t=np.array([0.0, 0.1, 0.2]), table_d=np.array([[0.0, 0.1, 0.1], [0, 0, 0.3], [0, 0, 0]]))
+    np.testing.assert_allclose(tab.displacement(0.05), [0.05, 0.0, 0.0])
+    np.testing.assert_allclose(tab.displacement(0.15), [0.1, 0.15, 0.0])
+    np.testing.assert_allclose(tab.displacement(5.0), [0.1, 0.3, 0.0])  # held beyond the last row
+
+
+def _final_state(out):
+    d = read_vtu(sorted((out / "vtk").glob("*.vtu"))[-1])
+    order = np.argsort(d["id"])
+    return d["Points"][order], d["velocity"][order], d["pressure"][order]
+
+
+def test_a_resumed_run_with_a_gate_from_a_table_equals_the_uninterrupted_one(tmp_path):
+    """The gate's motion from a CSV table (copied into the run folder); a checkpoint while it moves;
+    the resumed run is bitwise the uninterrupted one."""
+    (tmp_path / "lift.csv").write_text("# t, dx, dy\nt,dx,dy\n0.0,0,0\n0.05,0,0.1\n1.0,0,0.1\n")
+    case = tmp_path / "gate.toml"
+    case.write_text(GATE_CASE + 'motion = "table"\ntable = "lift.csv"\n')
+    common = ["--set", "time.checkpoint_interval=0.015", "--set", "time.output_interval=0.015",
+              "--set", "method.reorder_interval=7", "--no-progress", "--threads", "2"]
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert main(["run", str(case), "--out", str(full), "--steps", "80", *common]) == 0
+    assert main(["run", str(case), "--out", str(part), "--steps", "30", *common]) == 0
+    assert (part / "motion" / "obstacle0_lift.csv").read_text() == (tmp_path / "lift.csv").read_text()
+    assert 'table = "motion/obstacle0_lift.csv"' in (part / "case.toml").read_text()
+    assert checkpoint.latest(part).name == "step_00000030.npz"
+    assert main(["run", "--resume", str(part), "--steps", "80", "--no-progress", "--threads", "2"]) == 0
+    for x, y in zip(_final_state(full), _final_state(part)):
+        np.testing.assert_array_equal(x, y)
+    assert (full / "probes.csv").read_text() == (part / "probes.csv").read_text()
+    pos = _final_state(full)[0]
+    body = checkpoint.load(checkpoint.latest(full))[0]
+    gate = np.sort(body.pos[1, body.body == 1])
+    assert gate.min() == pytest.approx(0.01 + 0.1)  # lifted by the table's 0.1 m
+    assert json.loads((part / "summary.json").read_text())["status"] == "finished"
+    assert pos.shape[0] == body.n
+
+
+BAD = [
+    ('motion = "sliding"\n', "obstacle[0].motion"),
+    ('motion = "harmonic"\namplitude = 0.01\nperiod = 0.0\naxis = [1.0, 0.0]\n', "obstacle[0].period"),
+    ('motion = "harmonic"\namplitude = 0.01\nperiod = -1.0\naxis = [1.0, 0.0]\n', "obstacle[0].period"),
+    ('motion = "harmonic"\namplitude = 0.01\naxis = [1.0, 0.0]\n', "obstacle[0].period"),
+    ('motion = "linear"\n', "obstacle[0].velocity"),
+    ('motion = "linear"\nvelocity = [2.0, 0.0]\n', "obstacle[0].motion"),  # through the end wall
+    ('motion = "linear"\nvelocity = [0.0, 3.0]\n', "obstacle[0].motion"),  # out of the domain's top
+    ('motion = "linear"\nvelocity = [0.0, 40.0]\nstop_time = 0.005\n', "time.dt"),  # 2 l0 per step
+    ('motion = "table"\ntable = "missing.csv"\n', "obstacle[0].table"),
+    ('motion = "table"\ntable = "backwards.csv"\n', "obstacle[0].table"),
+    ('motion = "table"\ntable = "three.csv"\n', "obstacle[0].table"),
+    ('motion = "table"\ntable = "words.csv"\n', "obstacle[0].table"),
+    ('motion = "table"\ntable = "offset.csv"\n', "obstacle[0].table"),
+    ('motion = "table"\ntable = "binary.csv"\n', "obstacle[0].table"),
+]
+
+
+@pytest.mark.parametrize("motion,key", BAD)
+def test_bad_motion_input_is_one_line_naming_the_key_exit_2(tmp_path, capsys, motion, key):
+    (tmp_path / "backwards.csv").write_text("0,0,0\n0.2,0,0.1\n0.1,0,0.2\n")
+    (tmp_path / "three.csv").write_text("0,0,0,0\n0.1,0,0.1,0\n")
+    (tmp_path / "words.csv").write_text("t,dx,dy\n0,0,0\n0.1,up,0.1\n")
+    (tmp_path / "offset.csv").write_text("0,0,0.05\n0.1,0,0.1\n")
+    (tmp_path / "binary.csv").write_bytes(b"\xff\xfe\x00\x81")
+    case = tmp_path / "gate.toml"
+    case.write_text(GATE_CASE + motion)
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--out", str(out), "--steps", "1", "--no-progress"]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith("error: ") and f"[{key}" in err[0] and "gate.toml" in err[0], err
+    assert not out.exists()
