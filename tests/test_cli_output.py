@@ -30,8 +30,9 @@ def test_run_writes_paraview_probes_summary(cases_dir, tmp_path):
     vtu = read_vtu(out / sets[-1].get("file"))
     n = summary["particles"]["total"]
     assert vtu["Points"].shape == (n, 3) and vtu["velocity"].shape == (n, 3)
-    for name in ("id", "pressure", "number_density", "type", "free_surface"):
+    for name in ("id", "pressure", "number_density", "type", "free_surface", "body"):
         assert vtu[name].shape == (n,)
+    assert np.array_equal(vtu["body"] == -1, vtu["type"] == 0)  # fluid has no body; the tank's walls are 0
     assert np.array_equal(np.sort(vtu["id"]), np.arange(n))
     assert set(np.unique(vtu["type"])) <= {0, 1, 2}
     assert np.all(vtu["Points"][:, 2] == 0.0)  # 2D: z = 0

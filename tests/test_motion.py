@@ -197,3 +197,27 @@ def test_bad_motion_input_is_one_line_naming_the_key_exit_2(tmp_path, capsys, mo
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and err[0].startswith("error: ") and f"[{key}" in err[0] and "gate.toml" in err[0], err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("name", ["lobovsky_h300_2d", "lobovsky_h600_2d", "lobovsky_h300_3d"])
+def test_lobovsky_cases_hold_a_gate_three_spacings_thick_across_the_tank(cases_dir, name):
+    from mpsflow.config import load_case
+
+    case = load_case(cases_dir / f"{name}.toml")
+    particles, domain = build_particles(case)
+    l0, up = case.l0, case.dim - 1
+    gate = particles.body == 1
+    xs = np.unique(np.round(particles.pos[0, gate] / l0, 6))
+    assert len(xs) == 3 and xs.min() * l0 == pytest.approx(0.6 + 0.5 * l0)  # its water face at x = 0.6 m
+    if case.dim == 3:  # across the whole width
+        assert np.unique(np.round(particles.pos[1, gate] / l0, 6)).size == round(0.15 / l0)
+    fluid = particles.ptype == FLUID
+    assert particles.pos[0, fluid].max() < 0.6 and particles.pos[up, fluid].max() < (0.3 if "h300" in name else 0.6)
+    assert [p["position"][0] for p in case.pressure_probe] == [1.61] * 4
+    bottom = particles.pos[up, gate].min()
+    sim = Simulation(case, particles, domain)
+    for _ in range(3):
+        sim.step()
+    p = sim.fetch()
+    lifted = p.pos[up, p.body == 1].min() - bottom
+    assert lifted == pytest.approx(case.obstacle[0]["velocity"][up] * 3 * case.time["dt"], rel=1e-9)

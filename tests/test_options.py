@@ -97,7 +97,7 @@ def test_validate_full_reaches_every_check_with_its_settings(tmp_path, monkeypat
             suite.check_function(check)()
         assert seen.get(check), check
     assert {n for runs in seen.values() for n, _, _ in runs} >= {"hydrostatic_2d", "hydrostatic_3d", "dambreak_2d",
-                                                                 "ritter_2d", "bend/h058"}
+                                                                 "ritter_2d", "bend/h058", "lobovsky_h300_2d"}
 
 
 def test_validate_full_cases_all_build():
@@ -108,6 +108,7 @@ def test_validate_full_cases_all_build():
     runs += [("dambreak_3d", 0.45 / n) for n in s["collapse_onset"]["divisions_3d"] + s["convergence"]["divisions_3d"]]
     runs += [("dambreak_2d", 0.15 / s["dambreak_2d"]["divisions"]), ("ritter_2d", s["ritter"]["spacing"])]
     runs += [(f"bend/h{d.replace('0.', '0')}", l0) for d, l0 in s["bend"]["depths"].items()]
+    runs += [(f"lobovsky_{d}_2d", H / n) for d, H in (("h300", 0.3), ("h600", 0.6)) for n in s["lobovsky"]["divisions"]]
     for name, l0 in sorted(set(runs)):
         p, _ = build_particles(load_case(CASES / f"{name}.toml", spacing=l0))
         assert p.counts()["fluid"] > 100, name

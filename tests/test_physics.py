@@ -89,13 +89,14 @@ def test_collapse_onset_against_potential_flow(cases_dir, name, a, H, divisions,
 
 @pytest.fixture(scope="module")
 def dambreak_2d_front():
-    """Front of the 2D column (a = 0.15 m, l0 = a/30) for T <= 3 and its RMS errors."""
+    """Front of the 2D column (a = 0.15 m, l0 = a/30) for T <= 3.5 and its RMS errors (T <= 3,
+    unshifted)."""
     from mpsflow.particles import FLUID
 
     case = load_case(CASES / "dambreak_2d.toml")
     sim = make_simulation(case)
     fluid_start = int((sim.particles.ptype == FLUID).sum())
-    T, Z = dambreak_front_history(sim, 0.15, 3.0)
+    T, Z = dambreak_front_history(sim, 0.15, 3.5)
     errors = {f"Martin & Moyce a = {a} in": rms_relative_error(T, Z, t, z) for a, (t, z) in martin_moyce(3.0).items()}
     errors["Koshizuka & Oka"] = rms_relative_error(T, Z, *koshizuka_oka(3.0))
     fluid_end = int((sim.fetch().ptype == FLUID).sum())
@@ -111,17 +112,31 @@ def test_dambreak_2d_front_advances_and_keeps_its_water(dambreak_2d_front):
     assert r["Z"][-1] > 3.0
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19: the front runs 13-14 % RMS ahead of the experiments on the "
-                                       "unshifted clock (the report's tolerance is 10 %); a pass here must "
-                                       "update the README and this mark")
-def test_dambreak_2d_front_within_the_reports_tolerance(dambreak_2d_front):
-    """The 2D front (a/30, T <= 3) against Martin & Moyce and Koshizuka & Oka with the validation
-    report's tolerance (``validation.FRONT_RMS_TOLERANCE``, one number for both): a known failure
-    today (README, docs/validation), kept visible as a strict xfail rather than a looser test."""
+def test_dambreak_2d_front_on_martin_moyce_clock(dambreak_2d_front):
+    """The 2D front (a/30) against Martin & Moyce on their own clock (docs/method.md eq. 25: shifted
+    so that it passes Z = 1.44 at T = 1.19), T <= 3, with the report's tolerance (issue 19: 5 %)."""
+    from mpsflow.validation import martin_moyce_shift
+    from mpsflow.validation.checks.dambreak_2d import MM_CLOCK_TOLERANCE
+
+    T, Z = dambreak_2d_front["T"], dambreak_2d_front["Z"]
+    shift = martin_moyce_shift(T, Z)
+    Tm = T - shift
+    assert Tm[-1] >= 3.0  # the run covers T <= 3 on their clock
+    errors = {a: rms_relative_error(Tm, Z, t, z) for a, (t, z) in martin_moyce(3.0).items()}
+    print(f"shift {shift:.4f}; errors on Martin & Moyce's clock {errors}")
+    assert all(e <= MM_CLOCK_TOLERANCE for e in errors.values()), errors
+
+
+@pytest.mark.xfail(strict=True, reason="the front runs 12 % RMS ahead of Koshizuka & Oka on the unshifted clock "
+                                       "(their time origin is not documented either; tolerance 10 %); a pass here "
+                                       "must update the README and this mark")
+def test_dambreak_2d_front_within_the_reports_tolerance_of_koshizuka_oka(dambreak_2d_front):
+    """The 2D front (a/30, T <= 3) against Koshizuka & Oka, unshifted, with the validation report's
+    tolerance (``validation.FRONT_RMS_TOLERANCE``): a known failure today, kept visible."""
     from mpsflow.validation import FRONT_RMS_TOLERANCE
 
-    bad = {k: e for k, e in dambreak_2d_front["errors"].items() if not e <= FRONT_RMS_TOLERANCE}
-    assert not bad, f"RMS relative errors above {FRONT_RMS_TOLERANCE}: {bad}"
+    e = dambreak_2d_front["errors"]["Koshizuka & Oka"]
+    assert e <= FRONT_RMS_TOLERANCE, f"RMS relative error {e:.4f} above {FRONT_RMS_TOLERANCE}"
 
 
 def test_run_is_deterministic(cases_dir):

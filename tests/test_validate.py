@@ -7,7 +7,9 @@ import pytest
 
 from mpsflow.cli import main
 from mpsflow.refdata import load
-from mpsflow.validation import residual_height_reference, ritter_depth, ritter_position_of_depth, self_convergence
+from mpsflow.validation import (crossing_time, first_impact_peak, front_error_from, lobovsky_front, lobovsky_peaks,
+                                lobovsky_pressure, martin_moyce_shift, residual_height_table6, ritter_depth,
+                                ritter_position_of_depth, self_convergence)
 
 
 def test_ritter_formula_matches_the_data_file():
@@ -48,9 +50,41 @@ def test_self_convergence_fails_a_diverging_or_unresolved_sequence():
     assert sc["observed_order"] == pytest.approx(1.0) and not sc["resolved"] and not sc["passed"]
 
 
-def test_residual_height_reference_is_the_jaxsph_column():
-    t, h = residual_height_reference()
-    assert len(t) == 9 and h[0] == 1.0 and np.all(np.diff(h) < 0) and np.all(np.diff(t) > 0)
+def test_martin_moyce_clock_puts_the_front_at_z_1_44_when_t_is_1_19():
+    """docs/method.md eq. (25): a front Z = 1 + T/2 crosses 1.44 at T = 0.88, so it is 0.31 early
+    on Martin & Moyce's clock (ΔT = -0.31); shifted, it passes 1.44 at 1.19."""
+    T = np.linspace(0.0, 4.0, 81)
+    Z = 1.0 + 0.5 * T
+    assert crossing_time(T, Z, 1.44) == pytest.approx(0.88)
+    shift = martin_moyce_shift(T, Z)
+    assert shift == pytest.approx(0.88 - 1.19)
+    assert np.interp(1.19, T - shift, Z) == pytest.approx(1.44)
+    assert np.isnan(crossing_time(T, Z, 10.0))
+
+
+def test_table6_is_the_n2_2_column_and_lobovsky_data_are_in_si():
+    tau, h = residual_height_table6()
+    assert len(tau) == 16 and tau[0] == 0.56 and h[0] == 0.94 and np.all(np.diff(h) < 0)
+    peaks = lobovsky_peaks()
+    assert sorted(peaks) == [3.0, 15.0, 30.0, 80.0]
+    assert peaks[3.0] == pytest.approx((7506.0, 9144.0, 13098.0))  # mbar -> Pa
+    t, x = lobovsky_front(0.3)
+    assert len(t) == 117 and x.max() < 1.01 / 0.3  # before the end wall
+    t, x = lobovsky_front(0.6)
+    assert len(t) == 108  # the last three points are at the wall
+    hist = lobovsky_pressure()
+    assert sorted(hist) == [3.0, 30.0, 80.0] and hist[3.0][1].max() == pytest.approx(2.843)
+
+
+def test_first_impact_peak_and_the_front_error_away_from_the_gate():
+    t = np.linspace(0, 5, 501)
+    p = np.exp(-((t - 1.0) / 0.05) ** 2) + 3.0 * np.exp(-((t - 4.0) / 0.05) ** 2)  # a later, larger peak
+    peak, tp = first_impact_peak(t, p, 0.9, 1.0)
+    assert peak == pytest.approx(1.0) and tp == pytest.approx(1.0)
+    tr = np.array([0.0, 0.1, 1.0, 2.0])
+    xr = np.array([0.0, 0.05, 0.5, 1.0])
+    # the run is 10 % ahead everywhere; the points at the gate (x < 0.1) are left out
+    assert front_error_from(tr, 1.1 * xr, tr, xr, 0.1) == pytest.approx(0.1)
 
 
 def test_validate_rejects_an_unknown_check(tmp_path, capsys):

@@ -141,6 +141,19 @@ def performance_current() -> str:
                        f"{r['pair_seconds_per_step']:.3f} | {r['pair_over_single']:.2f} | "
                        f"{r['single_seconds_per_step'] / spin['single_seconds_per_step']:.2f} |")
 
+    ab_path = RESULTS / "commit_ab.json"
+    if ab_path.exists():
+        ab = _load(ab_path)
+        out += ["", f"### A change against its base, interleaved (`python benchmarks/commit_ab.py {ab['base']}`)", "",
+                f"{_provenance(ab)}. `{_rel(ab['case'])}`, {ab['particles']:,} particles, {ab['threads']} threads, "
+                f"{ab['warmup']} warm-up then {ab['steps']} timed steps, {ab['repeat']} repeats, base and head "
+                "alternating.", "",
+                "| tree | µs / particle-step (repeats) | median | PPE iterations / step |", "|---|---|---|---|"]
+        for k, label in (("base", f"base {ab['base']}"), ("head", f"head {ab['commit']}")):
+            reps = ", ".join(_g(v) for v in ab["us_per_particle_step"][k])
+            out.append(f"| {label} | {reps} | **{_g(ab['median_us'][k])}** | {_g(ab['ppe_iterations_mean'][k][0])} |")
+        out += ["", f"Head ÷ base: {ab['ratio_head_over_base']:.3f}."]
+
     gpu = sorted(RESULTS.glob("gpu_*.json"))
     out += ["", "### GPU", ""]
     if gpu:

@@ -45,7 +45,8 @@ def _data_array(name: str, arr: np.ndarray, ncomp: int = 1) -> str:
 
 def vtu_bytes(p: ParticleSet) -> bytes:
     """A VTK UnstructuredGrid of the particles as vertex cells, with the point arrays
-    ``id``, ``velocity``, ``pressure``, ``number_density``, ``type``, ``free_surface``."""
+    ``id``, ``velocity``, ``pressure``, ``number_density``, ``type``, ``free_surface``, ``body``
+    (the solid a wall or dummy particle belongs to: 0 the tank, k + 1 obstacle k; fluid -1)."""
     n = p.n
     pts = np.ascontiguousarray(p.pos.T, dtype=np.float64)
     vel = np.ascontiguousarray(p.vel.T, dtype=np.float32)
@@ -60,6 +61,7 @@ def vtu_bytes(p: ParticleSet) -> bytes:
         _data_array("number_density", p.number_density.astype(np.float32)),
         _data_array("type", p.ptype.astype(np.uint8)),
         _data_array("free_surface", p.free_surface.astype(np.uint8)),
+        _data_array("body", p.body.astype(np.int32)),
         "</PointData>\n<Points>\n",
         _data_array("Points", pts, 3),
         "</Points>\n<Cells>\n",

@@ -86,15 +86,6 @@ def dambreak_front_history(sim, column_width: float, t_nd_end: float, every: int
     return T, Z
 
 
-def residual_height_reference() -> tuple[np.ndarray, np.ndarray]:
-    """Martin & Moyce residual column height at the back wall, h / H0 against t sqrt(g/a) (the
-    jax-sph digitisation; its front, in the same file, matches the pysph set when T = sqrt(2) t_nd,
-    so its time is t sqrt(g/a) and we take the same for the height)."""
-    d = load("martin_moyce_front_and_height_jaxsph")
-    m = d["quantity"] == "height"
-    return d["t_nd"][m].astype(float), d["value"][m].astype(float)
-
-
 def ritter_depth(x, t: float, h0: float, g: float = 9.81) -> np.ndarray:
     """Ritter (1892) dry-bed depth h(x, t), dam at x = 0 (docs/validation/README.md; refdata/README.md)."""
     x = np.asarray(x, dtype=float)
@@ -286,3 +277,104 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
             "start_depth": (H - pos0[up, fl]) / case.l0,
             "particles": p.n, "fluid_start": int((p0.ptype == FLUID).sum()), "fluid_end": int(fl.sum()),
             "lost": sim.last.lost_particles, "H": H}
+
+
+# ---------------------------------------------------------------- Martin & Moyce's own clock
+#: Martin & Moyce's time origin (docs/method.md eq. 25): their times are normalised so that the
+#: front passes Z = 1.44 at T = 1.19 (the footnote of their Table 2).
+MM_ORIGIN_Z, MM_ORIGIN_T = 1.44, 1.19
+
+
+def crossing_time(T, Z, level: float) -> float:
+    """The first T at which Z reaches ``level`` (linear between samples); NaN if it never does."""
+    T, Z = np.asarray(T), np.asarray(Z)
+    k = int(np.argmax(Z >= level))
+    if Z[k] < level:
+        return float("nan")
+    if k == 0:
+        return float(T[0])
+    return float(T[k - 1] + (level - Z[k - 1]) * (T[k] - T[k - 1]) / (Z[k] - Z[k - 1]))
+
+
+def martin_moyce_shift(T, Z) -> float:
+    """ΔT (eq. 25) that puts a run on Martin & Moyce's clock: T_MM = T − ΔT, so that the run's
+    front passes Z = 1.44 at T_MM = 1.19. ΔT > 0: the run is late on its own release clock."""
+    return crossing_time(T, Z, MM_ORIGIN_Z) - MM_ORIGIN_T
+
+
+def residual_height_table6() -> tuple[np.ndarray, np.ndarray]:
+    """Martin & Moyce's Table 6 (n² = 2, a = 2.25 in): residual column height H = h / (2a) at the
+    back wall against τ = t √(g/a), on their clock."""
+    d = load("martin_moyce_1952_tables_universe_status")
+    m = d["series"] == "MM2_table6"
+    return d["time_value"][m], d["value"][m]
+
+
+# ---------------------------------------------------------------- Lobovský et al. (2014)
+def lobovsky_front(H: float) -> tuple[np.ndarray, np.ndarray]:
+    """Measured front, t* = t √(g/H) against x/H from the gate, before it reaches the end wall."""
+    d = load("lobovsky2014_front_position_H300_H600")
+    m = (d["H_m"] == H) & (d["at_wall"] == 0)
+    return d["t_star"][m], d["x_over_H"][m]
+
+
+def lobovsky_peaks() -> dict[float, tuple[float, float, float]]:
+    """First-impact peak pressure over 100 runs, H = 0.3 m: {z_mm: (2.5 %, median, 97.5 %)} [Pa]."""
+    d = load("lobovsky2014_peak_pressure_percentiles_H300_warpsph")
+    return {float(z): (lo * 100.0, med * 100.0, hi * 100.0)
+            for z, lo, med, hi in zip(d["z_mm"], d["p2_5_mbar"], d["median_mbar"], d["p97_5_mbar"])}
+
+
+def lobovsky_pressure() -> dict[float, tuple[np.ndarray, np.ndarray]]:
+    """Digitised end-wall pressure histories, H = 0.3 m: {z_mm: (t*, p / (ρ g H))}."""
+    d = load("lobovsky2014_wall_pressure_H300_pysph")
+    return {float(z): (d["t_star"][d["z_mm"] == z], d["p_over_rho_g_H"][d["z_mm"] == z])
+            for z in np.unique(d["z_mm"])}
+
+
+def front_error_from(t_sim, x_sim, t_ref, x_ref, x_min: float) -> float:
+    """RMS of (x_sim − x_ref) / x_ref over the reference points with x_ref ≥ ``x_min`` (a relative
+    error is meaningless at the gate, where x_ref → 0)."""
+    m = x_ref >= x_min
+    return rms_relative_error(t_sim, x_sim, t_ref[m], x_ref[m])
+
+
+def first_impact_peak(t, p, t_arrival: float, window: float) -> tuple[float, float]:
+    """(peak, time of it): the largest p in [t_arrival, t_arrival + window]."""
+    t, p = np.asarray(t), np.asarray(p)
+    m = (t >= t_arrival) & (t <= t_arrival + window)
+    if not m.any():
+        return float("nan"), float("nan")
+    k = int(np.argmax(np.where(m, p, -np.inf)))
+    return float(p[k]), float(t[k])
+
+
+def gate_dambreak_history(sim, H: float, x_gate: float, t_end: float, front_every: int = 10, check=None):
+    """Step a gate-released dam break (``sim``) to ``t_end`` [s]: the front (x − x_gate) / H
+    against t* = t √(g/H) every ``front_every`` steps, and every probe at every step. Returns
+    (t*, x/H, probe t*, {name: p [Pa]})."""
+    from ..probes import Probes
+
+    case = sim.case
+    g = float(np.sqrt(sum(x * x for x in sim.params.gravity)))
+    scale = np.sqrt(g / H)
+    probes = Probes(case, sim.params.consts.n0)
+    floor = case.tank["inner_min"][case.dim - 1]
+    T, X, TP, P = [], [], [], []
+
+    def sample(front: bool):
+        p = sim.fetch()
+        TP.append(sim.time * scale)
+        P.append(probes.sample(p))
+        if front:
+            T.append(sim.time * scale)
+            X.append((surge_front(p, case.dim, floor, case.l0) - x_gate) / H)
+
+    sample(True)
+    while sim.time < t_end - 0.5 * sim.params.dt:
+        st = sim.step()
+        if check is not None:
+            check(st)
+        sample(sim.step_count % front_every == 0)
+    P = np.array(P)
+    return np.array(T), np.array(X), np.array(TP), {n: P[:, k] for k, n in enumerate(probes.names)}

@@ -9,13 +9,16 @@ import time
 from pathlib import Path
 
 #: Settings of the two modes. Spacings of the dam breaks are given as divisions of the column
-#: width a (l0 = a / N); the bend depths map to the l0 that makes each depth whole layers.
+#: width a (l0 = a / N; Lobovský: of the water depth H, l0 = H / N, so that a/30 of the 2a-high
+#: column and H/60 put the same number of particles over the depth); the bend depths map to the
+#: l0 that makes each depth whole layers.
 MODES = {
     "quick": {
         "hydrostatic": {"t_end": 1.0, "t_avg": 0.1, "spacing_2d": 0.01, "spacing_3d": 0.01},
         "collapse_onset": {"divisions": [20, 30, 45], "t": 0.002, "t_later": 0.008,
                            "divisions_3d": [18, 24], "t_3d": 0.0075},
         "dambreak_2d": {"divisions": 30, "T_end": 4.5},
+        "lobovsky": {"divisions": [15, 30, 60], "t_star_end_h300": 7.0, "t_star_end_h600": 1.8},
         "ritter": {"spacing": 0.01, "times": [0.5, 0.625, 0.75, 0.875, 1.0]},
         "convergence": {"divisions_2d": [15, 30, 60], "T_end_2d": 3.0,
                         "divisions_3d": [8, 16, 32], "T_end_3d": 1.5},
@@ -26,6 +29,7 @@ MODES = {
         "collapse_onset": {"divisions": [30, 45, 67.5], "t": 0.002, "t_later": 0.008,
                            "divisions_3d": [24, 36], "t_3d": 0.0075},
         "dambreak_2d": {"divisions": 45, "T_end": 4.5},
+        "lobovsky": {"divisions": [20, 40, 80], "t_star_end_h300": 7.0, "t_star_end_h600": 1.8},
         "ritter": {"spacing": 0.005, "times": [0.5, 0.625, 0.75, 0.875, 1.0]},
         "convergence": {"divisions_2d": [20, 40, 80], "T_end_2d": 3.0,
                         "divisions_3d": [12, 24, 48], "T_end_3d": 1.5},
@@ -78,12 +82,12 @@ def metric(name, value, unit="", tolerance=None, compare="<=", reference=""):
 
 
 def _registry() -> dict:
-    from .checks import bend, collapse_onset, convergence, dambreak_2d, hydrostatic, ritter
+    from .checks import bend, collapse_onset, convergence, dambreak_2d, hydrostatic, lobovsky, ritter
 
     return {"hydrostatic_2d": lambda s: hydrostatic.hydrostatic(s, 2),
             "hydrostatic_3d": lambda s: hydrostatic.hydrostatic(s, 3),
             "collapse_onset": collapse_onset.collapse_onset, "dambreak_2d": dambreak_2d.dambreak_2d,
-            "ritter": ritter.ritter, "convergence": convergence.convergence, "bend": bend.bend}
+            "lobovsky": lobovsky.lobovsky, "ritter": ritter.ritter, "convergence": convergence.convergence, "bend": bend.bend}
 
 
 #: The checks, in report order: name -> function(suite) -> record.
