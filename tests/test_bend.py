@@ -134,13 +134,13 @@ def test_water_runs_down_the_channel_and_a_resume_keeps_every_output(cases_dir, 
     from mpsflow.output import read_vtu
 
     case = str(cases_dir / "bend" / "h058.toml")
-    common = ["--spacing", "0.1", "--no-progress", "--set", "bend.profile_times=[0.5, 1.0, 1.5]",
+    common = ["--spacing", "0.1", "--no-progress", "--threads", "2", "--set", "bend.profile_times=[0.5, 1.0, 1.5]",
               "--set", "time.output_interval=0.3",
               "--set", "pressure_probe=[{name = \"p_reach1\", position = [3.0, 1.22, 0.36]}]"]
     full, part = tmp_path / "full", tmp_path / "part"
     assert main(["run", case, "--out", str(full), "--end-time", "1.5", *common]) == 0
     assert main(["run", case, "--out", str(part), "--end-time", "0.75", *common]) == 0
-    assert main(["run", "--resume", str(part), "--end-time", "1.5", "--no-progress"]) == 0
+    assert main(["run", "--resume", str(part), "--end-time", "1.5", "--no-progress", "--threads", "2"]) == 0
     for name in ("centreline_profiles.csv", "probes.csv", "particles.pvd"):
         assert (full / name).read_text() == (part / name).read_text(), name
     frames = sorted((full / "vtk").glob("*.vtu"))

@@ -38,12 +38,14 @@ def test_cuda_simulator_matches_cpu_float64(dim, steps):
     assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
 
 
-@pytest.mark.parametrize("dim,solver", [(2, "mg_cg"), (3, "mg_cg"), (2, "mg_cg:v_cycle"), (2, "mg_cg+mirror")])
+@pytest.mark.parametrize("dim,solver", [(2, "mg_cg"), (3, "mg_cg"), (2, "mg_cg:v_cycle"), (2, "mg_cg+mirror"),
+                                        (3, "mg_cg+cdiv")])
 def test_cuda_simulator_multigrid_matches_cpu(dim, solver):
     """method.solver = 'mg_cg' (the default; additive particle level, and the V-cycle): the same
     multigrid (backend_cuda.CudaMgKernels) as on the CPU (backend_cpu.MgKernels) — the same
     iteration counts, the same pressure. '+mirror': method.free_surface = 'mirror' (the surface
-    particles' pressure solved), the same surface flags."""
+    particles' pressure solved), the same surface flags. '+cdiv': method.divergence = 'corrected'
+    (the corrective matrix's 3x3 inverse on both devices)."""
     d = _run(dim, 3, "float64", solver)
     print(d)
     assert d["solver"] == solver and d["types_equal"] and d["surface_equal"]

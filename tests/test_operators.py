@@ -345,3 +345,41 @@ def test_surface_layer_pressure_hydrostatic_with_mirror(dim):
     print(out)
     assert out["particles"] <= 0.4
     assert abs(out["mirror"] - 1.0) <= 0.15
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_corrected_divergence_is_exact_for_a_linear_field_beside_a_wall(dim):
+    """docs/method.md eqs. (26), (27): at a wall particle (fluid on one side only) and at the face
+    column (a half-empty neighbourhood) the corrected divergence of a linear velocity field is its
+    exact divergence; the paper's (16) is not."""
+    from mpsflow.operators import corrected_divergence
+    from mpsflow.particles import WALL
+
+    l0, re = 1.0, 2.1
+    g = np.arange(-4, 5) + 0.0
+    mesh = np.meshgrid(*([g] * dim), indexing="ij")
+    pts = np.zeros((3, g.size ** dim))
+    for a in range(dim):
+        pts[a] = mesh[a].ravel() * l0
+    wall = pts[0] <= 0.0  # walls at x <= 0, fluid beyond
+    ptype = np.where(wall, WALL, FLUID).astype(np.uint8)
+    grad = np.array([[0.7, -0.3, 0.2], [0.5, 0.4, -0.6], [0.1, 0.8, -0.25]])[:dim, :dim]
+    vel = np.zeros_like(pts)
+    vel[:dim] = grad @ pts[:dim]  # zero at the wall particle at the origin; the walls are at rest
+    vel[:, wall] = 0.0
+    exact = np.trace(grad)
+    n0 = lattice_constants(dim, l0, re, re, "square").n0
+    for x_at in (0.0, 4.0):  # the wall particle at x = 0; a fluid particle whose neighbourhood ends at x = 4
+        i = int(np.argmin(((pts[:dim].T - np.r_[x_at, np.zeros(dim - 1)]) ** 2).sum(axis=1)))
+        d = np.sqrt(((pts - pts[:, i:i + 1]) ** 2).sum(axis=0))
+        nbr = np.nonzero((d < re) & (d > 0))[0].astype(np.uint32)
+        args = (pts, vel, ptype, nbr, np.array([0] * len(pts[0]), dtype=np.uint32), None, 1, re, n0, dim)
+        count = np.zeros(pts.shape[1], dtype=np.uint32)
+        count[i] = len(nbr)
+        args = args[:5] + (count,) + args[6:]
+        ok, div = corrected_divergence(i, *args)
+        assert ok and div == pytest.approx(exact, abs=1e-10)
+        w = np.array([kernel_weight(r, re) for r in d[nbr]])
+        r = pts[:, nbr] - pts[:, i:i + 1]
+        paper = dim / n0 * np.sum(((vel[:, nbr] - vel[:, i:i + 1]) * r).sum(axis=0) / d[nbr] ** 2 * w)
+        assert abs(paper - exact) > 0.05 * abs(exact)  # the paper's divergence is off here

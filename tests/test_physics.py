@@ -151,3 +151,16 @@ def test_run_is_deterministic(cases_dir):
         runs.append((p.pos[:, order].copy(), p.pressure[order].copy()))
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
+
+
+def test_the_corrected_divergence_keeps_the_collapse_push(cases_dir):
+    """Issue 19 item 6: with method.divergence = 'corrected' (docs/method.md eqs. 26, 27) and γ = 0
+    the column's mean horizontal acceleration at 8 ms is within 2 % of the exact t = 0+ value at
+    a/30 (the paper's scheme: 5 % low). a/60 is in the validation report (collapse_onset)."""
+    case = load_case(cases_dir / "dambreak_2d.toml", spacing=0.15 / 30,
+                     overrides=['method.divergence="corrected"', "method.gamma=0.0"])
+    r = column_onset_run(case, 0.002, 0.008)
+    rel = r["mean_later"][0] / r["mean_exact"][0] - 1.0
+    print(f"mean a_x at 8 ms: {rel:+.4f} of the exact t = 0+ value")
+    assert abs(rel) <= 0.02
+    assert r["error"] <= 0.01  # the start is still right

@@ -234,11 +234,12 @@ def k_number_density_and_surface(pos, ptype, nbr, nbr_base, nbr_count, stride, r
 
 @cuda.jit
 def k_ppe_system(pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho,
-                 dt, re_lap, lap_coef, n0_lap, b, row_len, col, val, diag):
+                 dt, re_lap, lap_coef, n0_lap, div_form, dim, b, row_len, col, val, diag):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
         b[i], cnt, d = op.ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re,
-                                        d_over_n0, n0, gamma, rho, dt, re_lap, lap_coef, n0_lap, col, val)
+                                        d_over_n0, n0, gamma, rho, dt, re_lap, lap_coef, n0_lap, col, val, div_form,
+                                        dim)
         row_len[i] = cnt
         diag[i] = d
 
@@ -816,7 +817,8 @@ class CudaBackend:
         pm = s.params
         k_ppe_system[_blocks(s.n), TPB](s.pos_star, s.vel_star, s.ptype, s.bc, s.surface, s.ndens, *self._nbr(s),
                                         pm.re_n, pm.d_over_n0, pm.consts.n0, pm.gamma, pm.rho, pm.dt, pm.re_lap,
-                                        pm.lap_coef, pm.consts.n0_lap, s.b, s.row_len, s.col, s.val, s.diag)
+                                        pm.lap_coef, pm.consts.n0_lap, pm.divergence_form, pm.dim, s.b, s.row_len,
+                                        s.col, s.val, s.diag)
 
     def solve_pressure(self, s):
         pm = s.params

@@ -159,7 +159,7 @@ class CpuBackend:
         pm = s.params
         k.ppe_system(s.pos_star, s.vel_star, s.p.ptype, s.bc, s.p.free_surface, s.p.number_density, s.nbr, s.nbr_base,
                      s.nbr_count, 1, pm.re_n, pm.d_over_n0, pm.consts.n0, pm.gamma, pm.rho, pm.dt, pm.re_lap,
-                     pm.lap_coef, pm.consts.n0_lap, s.b, s.row_len, s.col, s.val, s.diag)
+                     pm.lap_coef, pm.consts.n0_lap, pm.divergence_form, pm.dim, s.b, s.row_len, s.col, s.val, s.diag)
 
     def solve_pressure(self, s: CpuState):
         pm = s.params

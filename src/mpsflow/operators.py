@@ -189,12 +189,104 @@ def pressure_role(ptype_i, bc_i, solve_surface):
 
 
 @register_jitable
+def corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim):
+    """docs/method.md eqs. (26), (27): <div V>_i = (1/n0) Σ_j (V_j - V_i)·(C_i r_ij) W / r², over the
+    fluid neighbours j, with the corrective matrix C_i = [(1/n0) Σ_j W r_ij ⊗ r_ij / r²]^-1: exact for a
+    linear velocity field whatever the neighbourhood (a wall particle's one-sided one, the face
+    column's half-empty one). Returns (ok, div); ok is False where the fluid neighbours do not span
+    the space (an eigenvalue of C_i^-1 below a tenth of the full lattice's 1/D: a thin sheet, a
+    lone particle), and the caller keeps the paper's divergence there."""
+    xi = pos[0, i]
+    yi = pos[1, i]
+    zi = pos[2, i]
+    bxx = 0.0
+    bxy = 0.0
+    bxz = 0.0
+    byy = 0.0
+    byz = 0.0
+    bzz = 0.0
+    base = nbr_base[i]
+    for k in range(nbr_count[i]):
+        j = nbr[base + k * stride]
+        if ptype[j] != FLUID:
+            continue
+        rx = pos[0, j] - xi
+        ry = pos[1, j] - yi
+        rz = pos[2, j] - zi
+        r2 = rx * rx + ry * ry + rz * rz
+        w = weight(math.sqrt(r2), re)
+        if w > 0.0:
+            f = w / r2
+            bxx += f * rx * rx
+            bxy += f * rx * ry
+            bxz += f * rx * rz
+            byy += f * ry * ry
+            byz += f * ry * rz
+            bzz += f * rz * rz
+    bxx /= n0
+    bxy /= n0
+    bxz /= n0
+    byy /= n0
+    byz /= n0
+    bzz /= n0
+    # the fluid neighbours must span the space: the smallest eigenvalue of B at least a tenth of the
+    # full lattice's 1/D (Sylvester's criterion on B - t I: a one-sided wall neighbourhood has 0.16 D⁻¹)
+    t = 0.1 / dim
+    if not (bxx - t > 0.0 and (bxx - t) * (byy - t) - bxy * bxy > 0.0):
+        return False, 0.0
+    if dim == 3 and not ((bxx - t) * ((byy - t) * (bzz - t) - byz * byz) - bxy * (bxy * (bzz - t) - byz * bxz)
+                         + bxz * (bxy * byz - (byy - t) * bxz) > 0.0):
+        return False, 0.0
+    if dim == 2:
+        det = bxx * byy - bxy * bxy
+        cxx = byy / det
+        cxy = -bxy / det
+        cyy = bxx / det
+        cxz = 0.0
+        cyz = 0.0
+        czz = 0.0
+    else:
+        m00 = byy * bzz - byz * byz
+        m01 = bxz * byz - bxy * bzz
+        m02 = bxy * byz - bxz * byy
+        det = bxx * m00 + bxy * m01 + bxz * m02
+        cxx = m00 / det
+        cxy = m01 / det
+        cxz = m02 / det
+        cyy = (bxx * bzz - bxz * bxz) / det
+        cyz = (bxy * bxz - bxx * byz) / det
+        czz = (bxx * byy - bxy * bxy) / det
+    ui = vel[0, i]
+    vi = vel[1, i]
+    wi = vel[2, i]
+    div = 0.0
+    for k in range(nbr_count[i]):
+        j = nbr[base + k * stride]
+        if ptype[j] != FLUID:
+            continue
+        rx = pos[0, j] - xi
+        ry = pos[1, j] - yi
+        rz = pos[2, j] - zi
+        r2 = rx * rx + ry * ry + rz * rz
+        w = weight(math.sqrt(r2), re)
+        if w > 0.0:
+            du = vel[0, j] - ui
+            dv = vel[1, j] - vi
+            dw = vel[2, j] - wi
+            div += (du * (cxx * rx + cxy * ry + cxz * rz) + dv * (cxy * rx + cyy * ry + cyz * rz)
+                    + dw * (cxz * rx + cyz * ry + czz * rz)) * w / r2
+    return True, div / n0
+
+
+@register_jitable
 def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma,
-                 rho, dt, re_lap, lap_coef, n0_lap, col, val):
+                 rho, dt, re_lap, lap_coef, n0_lap, col, val, div_form, dim):
     """Row i of the PPE A P = b, A = -<lap>, in one pass over i's neighbours.
 
     Source (docs/method.md eq. 13, mixed): b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
     <div V>_i = (D/n0) Σ (V_j - V_i)·(r_j - r_i) / |r_j - r_i|² W(re) over all neighbours.
+    ``div_form`` 1 (``method.divergence = "corrected"``): the divergence of eqs. (26), (27) where
+    the fluid neighbours span the space, else the paper's.
     Matrix (docs/method.md eq. 6): A_ii = c Σ_j W_ij(re_lap) over fluid and wall neighbours, A_ij = -c W_ij
     for inner j (surface neighbours have P = 0 and drop out), c = 2D/(n0 λ), written at the
     addresses of i's neighbour entries. Non-inner rows: b = 0 and the identity (count 0,
@@ -245,6 +337,10 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
                 val[base + count * stride] = -a
                 count += 1
     div *= d_over_n0
+    if div_form == 1:
+        ok, dc = corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim)
+        if ok:
+            div = dc
     b = -(1.0 - gamma) * rho / dt * div + gamma * rho / (dt * dt) * (ndens[i] - n0) / n0
     if surf:
         b = 0.0

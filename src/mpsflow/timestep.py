@@ -77,6 +77,7 @@ class Parameters:
     solver: str = "mg_cg"  # mg_cg, jacobi_cg or cg
     mg_particle_level: str = "additive"  # additive or v_cycle (solver mg_cg)
     solve_surface: bool = False  # method.free_surface = "mirror": surface particles' pressure solved
+    divergence_form: int = 0  # PPE source: 0 the paper's divergence (16); 1 corrected, eqs. (26), (27)
 
     @property
     def precondition(self) -> bool:
@@ -130,6 +131,7 @@ class Parameters:
             gradient_form=0 if m["pressure_gradient"] == "symmetric" else 1,
             matrix_dtype=m["matrix_precision"], solver=m["solver"],
             mg_particle_level=m["multigrid_particle_level"], solve_surface=m["free_surface"] == "mirror",
+            divergence_form=0 if m["divergence"] == "paper" else 1,
         )
 
 

@@ -24,6 +24,8 @@ def tiny_case(dim: int, solver: str = "jacobi_cg"):
     solver, plus, extra = solver.partition("+")
     if extra == "mirror":
         raw["method"]["free_surface"] = extra
+    elif extra == "cdiv":
+        raw["method"]["divergence"] = "corrected"
     elif extra == "moving":
         raw["tank"] |= {"motion": "harmonic", "amplitude": 0.003, "period": 0.02, "axis": [1.0, 0.0]}
         raw["obstacle"] = [{"min": [0.05, 0.0], "max": [0.08, 0.10], "motion": "linear", "velocity": [0.0, 1.5]}]
@@ -66,6 +68,7 @@ def main():
         # the mirror in 2D only: the 3D tiny block still has every pressure clipped to 0 at step 3
         print(json.dumps(compare(2, 3, "float64", "mg_cg+mirror")), flush=True)
         print(json.dumps(compare(2, 3, "float64", "mg_cg+moving")), flush=True)
+        print(json.dumps(compare(3, 3, "float64", "mg_cg+cdiv")), flush=True)
         return
     dim, steps = int(sys.argv[1]), int(sys.argv[2])
     precision = sys.argv[3] if len(sys.argv) > 3 else "float64"

@@ -16,7 +16,7 @@ MODES = {
     "quick": {
         "hydrostatic": {"t_end": 1.0, "t_avg": 0.1, "spacing_2d": 0.01, "spacing_3d": 0.01},
         "collapse_onset": {"divisions": [20, 30, 45], "t": 0.002, "t_later": 0.008,
-                           "divisions_3d": [18, 24], "t_3d": 0.0075},
+                           "divisions_3d": [18, 24], "t_3d": 0.0075, "push_divisions": [30, 60]},
         "dambreak_2d": {"divisions": 30, "T_end": 4.5},
         "lobovsky": {"divisions": [15, 30, 60], "t_star_end_h300": 7.0, "t_star_end_h600": 1.8},
         "ritter": {"spacing": 0.01, "times": [0.5, 0.625, 0.75, 0.875, 1.0]},
@@ -27,7 +27,7 @@ MODES = {
     "full": {
         "hydrostatic": {"t_end": 1.0, "t_avg": 0.1, "spacing_2d": 0.005, "spacing_3d": 0.0075},
         "collapse_onset": {"divisions": [30, 45, 67.5], "t": 0.002, "t_later": 0.008,
-                           "divisions_3d": [24, 36], "t_3d": 0.0075},
+                           "divisions_3d": [24, 36], "t_3d": 0.0075, "push_divisions": [30, 60]},
         "dambreak_2d": {"divisions": 45, "T_end": 4.5},
         "lobovsky": {"divisions": [20, 40, 80], "t_star_end_h300": 7.0, "t_star_end_h600": 1.8},
         "ritter": {"spacing": 0.005, "times": [0.5, 0.625, 0.75, 0.875, 1.0]},

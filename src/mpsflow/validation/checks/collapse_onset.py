@@ -36,6 +36,23 @@ def collapse_onset(suite) -> dict:
     for n, r in zip(s["divisions"], runs):
         metrics.append(metric(f"mean x-acceleration at t = {r['t_later'] * 1e3:.0f} ms ÷ its t = 0+ value − 1, "
                               f"l0 = a/{n:g}", r["mean_later"][0] / r["mean_exact"][0] - 1.0, ""))
+    # the push after the start (docs/method.md, "The push after the start"): the paper's scheme and
+    # the corrected divergence of the PPE source (eqs. 26, 27), judged at the issue's spacings
+    for n in s["push_divisions"]:
+        for label, ov, tol in (("the paper's scheme", [], None),
+                               ("method.divergence = 'corrected', γ = 0.01", ['method.divergence="corrected"'], None),
+                               ("method.divergence = 'corrected', γ = 0", ['method.divergence="corrected"',
+                                                                            "method.gamma=0.0"], 0.02)):
+            q = column_onset_run(suite.case("dambreak_2d", spacing=a / n, overrides=ov), s["t"], s["t_later"],
+                                 check=check_stability, device=suite.device, precision=suite.precision)
+            rel = q["mean_later"][0] / q["mean_exact"][0] - 1.0
+            if tol is None:
+                metrics.append(metric(f"push: mean x-acceleration at {q['t_later'] * 1e3:.0f} ms ÷ its t = 0+ value − 1, "
+                                      f"{label}, l0 = a/{n:g}", rel, ""))
+            else:
+                metrics.append(metric(f"push: |mean x-acceleration at {q['t_later'] * 1e3:.0f} ms ÷ its t = 0+ value − 1|, "
+                                      f"{label}, l0 = a/{n:g}", abs(rel), "", tol,
+                                      reference="potential flow at t = 0+ (issue 19: within 2 %)"))
     errs = [r["error"] for r in runs]
     metrics.append(metric("pressure error: observed order of convergence",
                           math.log(errs[-2] / errs[-1]) / math.log(s["divisions"][-1] / s["divisions"][-2]), ""))
@@ -109,4 +126,9 @@ def collapse_onset(suite) -> dict:
                      f"x-acceleration at t = {s['t_later'] * 1e3:g} ms, when the exact value has hardly changed "
                      "(the fluid has moved a fraction of a spacing) but the simulated one falls, the more the finer l0: the PPE's divergence "
                      "source (ρ/Δt) ∇·V* acts on the discrete divergence's error at the walls and the free "
-                     "face (docs/method.md)."}
+                     "face (docs/method.md). The 'push' lines measure that at a/30 and a/60 for the paper's scheme "
+                     "and for the option method.divergence = 'corrected' (a corrective-matrix divergence over the "
+                     "fluid neighbours, docs/method.md eqs. 26, 27), with the paper's γ = 0.01 and with γ = 0 "
+                     "(the density part of the source, γ (ρ/Δt²)(n* − n0)/n0, acts on the lattice's number-density "
+                     "deficit at walls and face, which grows in weight as Δt shrinks); the last is judged against "
+                     "the issue's 2 %."}
