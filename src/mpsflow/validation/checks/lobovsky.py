@@ -98,8 +98,9 @@ def lobovsky(suite) -> dict:
                 metrics.append(metric(f"H = {H} m: first-impact peak at {z:g} mm (the 100-run band: {lo:.0f}–{hi:.0f} Pa, "
                                       f"median {med:.0f} Pa)", peak, "Pa", reference="lobovsky2014_peak_pressure_"
                                       "percentiles_H300_warpsph.csv"))
-                metrics.append(metric(f"H = {H} m: that peak inside the band (position in it: 0 = 2.5 %, 1 = 97.5 %: "
-                                      f"{(peak - lo) / (hi - lo):.2f})", float(lo <= peak <= hi), "", 1.0, ">="))
+                metrics.append(metric(f"H = {H} m: the {z:g} mm peak inside the band (where it falls: 0 = 2.5 %, "
+                                      f"1 = 97.5 %; here {(peak - lo) / (hi - lo):.2f})", float(lo <= peak <= hi), "",
+                                      1.0, ">="))
             else:
                 metrics.append(metric(f"H = {H} m: first-impact peak at {z:g} mm (no measurement at this depth; "
                                       "reported)", peak, "Pa"))
