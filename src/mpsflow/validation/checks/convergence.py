@@ -10,7 +10,7 @@ from ..suite import metric, plain_log_ticks
 def convergence(suite) -> dict:
     from ...plot import _plt
     from ...run import Unstable
-    from ..analysis import martin_moyce, rms_relative_error, self_convergence
+    from ..analysis import martin_moyce, martin_moyce_shift, rms_relative_error, self_convergence
 
     s = suite.settings["convergence"]
     plt = _plt()
@@ -40,11 +40,11 @@ def convergence(suite) -> dict:
         if key == "2d":
             for (w, (t, z)), mk in zip(mm.items(), ("o", "s")):
                 ax.plot(t, z, mk, mfc="none", color="k", label=f"Martin & Moyce {w:g} in")
-            data_err = [rms_relative_error(T, Z, *mm[1.125]) for T, Z in hist]
+            data_err = [rms_relative_error(T - martin_moyce_shift(T, Z), Z, *mm[1.125]) for T, Z in hist]
             for n, e in zip(divs, data_err):
-                metrics.append(metric(f"2D front RMS relative error vs Martin & Moyce 1.125 in, l0 = a/{n:g}", e, ""))
-            metrics.append(metric("2D front: the error vs Martin & Moyce falls with l0 (1 = yes; not judged: "
-                                  "the data's time origin is not documented)",
+                metrics.append(metric(f"2D front RMS relative error vs Martin & Moyce 1.125 in, on their clock "
+                                      f"(docs/method.md eq. 25), l0 = a/{n:g}", e, ""))
+            metrics.append(metric("2D front: that error falls with l0 (1 = yes; reported)",
                                   float(data_err[0] > data_err[1] > data_err[2]), ""))
         ax.set_xlabel("T = t √(2g/a)")
         ax.set_ylabel("Z = x_front / a")
