@@ -1,13 +1,13 @@
 """The bend's front against the spacing: arrival times and the centreline profile at 3 s.
 
     python tools/bend_convergence.py [--spacings 0.058,0.0387] [--variants paper,corrected]
-                                     [--end-time 3.5] [--runs runs/bend_convergence]
+                                     [--end-time 4.0] [--runs runs/bend_convergence]
                                      [--md docs/bend/convergence.md]
 
 Runs ``cases/bend/h058.toml`` at each spacing (dt scaled with l0, as ``--spacing`` does) and each
 variant of the method (``paper``: the case as it is; ``corrected``: ``method.divergence =
 "corrected"``, docs/method.md eqs. 26-27, the cure of the collapse's push deficit), to the end time,
-each into its own folder under ``--runs`` (a finished run there is reused). Measured from each
+each into its own folder under ``--runs`` (a finished run there is reused, a shorter one resumed). Measured from each
 run's ``probes.csv``: the front's arrival at the bend wall (probe A1 above 100 Pa) and at the gauge
 at x = 4 m (its level above the channel bottom); from ``centreline_profiles.csv`` the free surface
 along the centreline at 3 s. Writes ``--md`` (a table and a figure beside it) and its JSON.
@@ -23,6 +23,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = {"paper": [], "corrected": ['method.divergence="corrected"']}
+ISSUE_SPACINGS = (0.058, 0.0387, 0.029, 0.023)  # the spacings issue 19 item 4 names [m]
 
 
 def first_time(rows, column, above):
@@ -39,10 +40,11 @@ def measure(out: Path, case) -> dict:
     prof = {}
     path = out / "centreline_profiles.csv"
     if path.exists():
-        lines = list(csv.reader(open(path)))
+        lines = [r for r in csv.reader(open(path)) if r and not r[0].startswith("#")]
         head = lines[0]
-        for k, name in enumerate(head[1:], start=1):
-            prof[name] = [[float(r[0]), float(r[k]) if r[k] not in ("", "nan") else None] for r in lines[1:]]
+        for k, name in enumerate(head):
+            if name.startswith("h_t"):
+                prof[name] = [[float(r[0]), float(r[k]) if r[k] not in ("", "nan") else None] for r in lines[1:]]
     s = json.loads((out / "summary.json").read_text())
     return {"A1_arrival_s": first_time(rows, "A1", 100.0), "x4_arrival_s": first_time(rows, "h_x4", bottom),
             "particles": s["particles"]["total"], "wall_time_s": s["wall_time_s"], "threads": s["threads"],
@@ -53,7 +55,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--spacings", default="0.058,0.0387")
     ap.add_argument("--variants", default="paper,corrected")
-    ap.add_argument("--end-time", type=float, default=3.5)
+    ap.add_argument("--end-time", type=float, default=4.0)
     ap.add_argument("--runs", default=str(ROOT / "runs" / "bend_convergence"))
     ap.add_argument("--md", default=str(ROOT / "docs" / "bend" / "convergence.md"))
     a = ap.parse_args(argv)
@@ -68,9 +70,13 @@ def main(argv=None) -> int:
             case = load_case(ROOT / "cases" / "bend" / "h058.toml", overrides=ov, spacing=l0)
             out = Path(a.runs) / f"l0_{l0 * 1000:g}mm_{variant}"
             done = out / "summary.json"
-            if not (done.exists() and json.loads(done.read_text()).get("sim_time", 0) >= a.end_time - 1e-9):
+            have = json.loads(done.read_text()) if done.exists() else {}
+            if have.get("sim_time", 0.0) < a.end_time - 1e-9:
                 print(f"running {out} ...", flush=True)
-                run_case(case, out, end_time=a.end_time, progress=False, overwrite=True, log=lambda *x: None)
+                if have.get("status") == "finished":  # a shorter run of the same case: continue it
+                    run_case(None, out, end_time=a.end_time, progress=False, resume=True, log=lambda *x: None)
+                else:
+                    run_case(case, out, end_time=a.end_time, progress=False, overwrite=True, log=lambda *x: None)
             r = measure(out, case)
             r.update({"l0": l0, "variant": variant, "dt": case.time["dt"], "run": str(out)})
             results.append(r)
@@ -108,17 +114,22 @@ def figure(results, path: Path) -> None:
 def markdown(doc) -> str:
     m = doc["machine"]
     lines = ["# The bend's front against the spacing (`cases/bend/h058.toml`)", "",
-             f"Made by `{doc['command']}` at commit {doc['commit']} on {m['cpu']} ({m['cpus']} cores); "
-             f"each run to t = {doc['end_time']:g} s, dt scaled with l0. Arrival at the bend wall: probe A1 "
+             f"Made by `{doc['command']}` at commit {doc['commit']} on {m['cpu']} ({m['cpus']} cores) "
+             "(runs already in the runs folder are reused); dt scaled with l0. Arrival at the bend wall: probe A1 "
              "above 100 Pa; at x = 4 m: the gauge's level above the channel bottom. The paper reads the front "
              "passing the bend at about 3 s (docs/bend/README.md).", "",
-             "| l0 | PPE source | particles | dt [s] | A1 arrival [s] | gauge x = 4 m arrival [s] | wall time [min] (threads) |",
-             "|---|---|---|---|---|---|---|"]
+             "| l0 | PPE source | particles | dt [s] | run to [s] | A1 arrival [s] | gauge x = 4 m arrival [s] | wall time of its last session [min] (threads) |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in doc["results"]:
         f = (lambda v: "—" if v is None else f"{v:.3f}")
-        lines.append(f"| {r['l0'] * 100:g} cm | {r['variant']} | {r['particles']:,} | {r['dt']:.3g} | "
+        lines.append(f"| {r['l0'] * 100:g} cm | {r['variant']} | {r['particles']:,} | {r['dt']:.3g} | {r['sim_time']:.2f} | "
                      f"{f(r['A1_arrival_s'])} | {f(r['x4_arrival_s'])} | {r['wall_time_s'] / 60:.1f} ({r['threads']}) |")
     lines += ["", "![centreline free surface at 3 s](convergence_profiles.png)", ""]
+    have = {round(r["l0"], 4) for r in doc["results"]}
+    missing = [l0 for l0 in ISSUE_SPACINGS if round(l0, 4) not in have]
+    if missing:
+        lines += [f"Not run yet: l0 = {', '.join(f'{l0 * 100:g} cm' for l0 in missing)} (issue 19 item 4 asks for "
+                  "them; `python tools/bend_convergence.py --spacings ...` continues from the runs above).", ""]
     return "\n".join(lines)
 
 
