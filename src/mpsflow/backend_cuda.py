@@ -781,13 +781,23 @@ class CudaBackend:
         h = self.stats.copy_to_host()
         return math.sqrt(h[0]), math.sqrt(h[1]), int(round(h[2]))
 
+    def _walls_on_device(self, s, walls):
+        """The step's (shift, velocity) on the device: copied once per step (the stages reuse it)."""
+        if getattr(s, "walls_src", None) is not walls:
+            s.walls_src = walls
+            s.walls_dev = tuple(cuda.to_device(np.ascontiguousarray(a, dtype=np.float64)) for a in walls)
+            s.walls_zero = cuda.to_device(np.zeros_like(walls[0], dtype=np.float64))
+        return s.walls_dev
+
     def _move_walls(self, s, walls, pos_out, vel_out):
-        shift, vwall = (cuda.to_device(np.ascontiguousarray(a, dtype=np.float64)) for a in walls)
+        shift, vwall = self._walls_on_device(s, walls)
         k_move_walls[_blocks(s.n), TPB](s.pos, s.body, shift, vwall, pos_out, vel_out)
 
-    def set_wall_velocity(self, s, velocity):
-        """Moving walls carry their step's velocity (bodies, 3) from the step's start."""
-        self._move_walls(s, (np.zeros_like(velocity), velocity), s.pos, s.vel)
+    def set_wall_velocity(self, s, walls):
+        """Moving walls carry their step's velocity from the step's start (``walls``: the bodies'
+        (shift, velocity), :meth:`mpsflow.motion.WallMotions.step`)."""
+        _, vwall = self._walls_on_device(s, walls)
+        k_move_walls[_blocks(s.n), TPB](s.pos, s.body, s.walls_zero, vwall, s.pos, s.vel)
 
     def predict_positions(self, s, walls=None) -> float:
         pm = s.params

@@ -119,9 +119,10 @@ class CpuBackend:
             s.nbr_count = s.nbr_count[order].copy()
         s.pos_star = s.p.pos.copy()
 
-    def set_wall_velocity(self, s: CpuState, velocity):
-        """Moving walls carry their step's velocity (bodies, 3) from the step's start."""
-        k.move_walls(s.p.pos, s.p.body, np.zeros_like(velocity), velocity, s.p.pos, s.p.vel)
+    def set_wall_velocity(self, s: CpuState, walls):
+        """Moving walls carry their step's velocity from the step's start (``walls``: the bodies'
+        (shift, velocity), :meth:`mpsflow.motion.WallMotions.step`)."""
+        k.move_walls(s.p.pos, s.p.body, np.zeros_like(walls[1]), walls[1], s.p.pos, s.p.vel)
 
     def viscosity_and_gravity(self, s: CpuState):
         pm = s.params

@@ -175,7 +175,7 @@ class Simulation:
             threads.SHARE.adapt()  # share the cores with other stepping runs
         if self.motions.moving:  # docs/method.md §6: the walls move with their step's velocity
             self.walls = self.motions.step(self.step_count * self.params.dt, st.time)
-            self.backend.set_wall_velocity(self.state, self.walls[1])
+            self.backend.set_wall_velocity(self.state, self.walls)
         self._timed("neighbours", self.build_neighbours, st)
         self._timed("viscosity", self.viscosity_and_gravity)
         self._timed("predict", self.predict_positions, st)
