@@ -25,8 +25,10 @@ def test_run_writes_paraview_probes_summary(cases_dir, tmp_path):
     assert summary["us_per_particle_step"] > 0 and summary["ppe_iterations_mean"] > 0
     # ParaView time series: the PVD lists every VTU with its time.
     root = ET.parse(out / "particles.pvd").getroot()
-    sets = root.findall("./Collection/DataSet")
+    sets = [s for s in root.findall("./Collection/DataSet") if s.get("part") == "0"]
     assert [float(s.get("timestep")) for s in sets] == [0.0, 0.02, 0.04]
+    walls = [s.get("file") for s in root.findall("./Collection/DataSet") if s.get("part") == "1"]
+    assert walls == ["geometry/solids.vtu"] * 3 and (out / walls[0]).is_file()  # the tank, written once
     vtu = read_vtu(out / sets[-1].get("file"))
     n = summary["particles"]["total"]
     assert vtu["Points"].shape == (n, 3) and vtu["velocity"].shape == (n, 3)

@@ -154,6 +154,7 @@ def performance_current() -> str:
             out.append(f"| {label} | {reps} | **{_g(ab['median_us'][k])}** | {_g(ab['ppe_iterations_mean'][k][0])} |")
         out += ["", f"Head ÷ base: {ab['ratio_head_over_base']:.3f}."]
 
+    out += _geometry_and_files()
     gpu = sorted(RESULTS.glob("gpu_*.json"))
     out += ["", "### GPU", ""]
     if gpu:
@@ -163,6 +164,45 @@ def performance_current() -> str:
     else:
         out.append("Not timed yet: no GPU has been lent to a session that could run `benchmarks/gpu_check.sh`.")
     return "\n".join(out).rstrip()
+
+
+def _geometry_and_files() -> list[str]:
+    """The mesh path's cost, the signed-distance libraries and the particle files' writer."""
+    out = []
+    mg_path = RESULTS / "mesh_geometry.json"
+    if mg_path.exists():
+        mg = _load(mg_path)
+        out += ["", f"### The bend's geometry from meshes (`{mg['command']}`)", "",
+                f"{_provenance(mg)}. l0 = {mg['spacing']:g} m, {mg['threads']} threads, "
+                f"{len(mg['results'][0]['seconds'])} builds of each, alternating (case loading and mesh reading included).", "",
+                "| path | case | seconds (builds) | median | particles | fluid | wall | dummy |", "|---|---|---|---|---|---|---|---|"]
+        for r in mg["results"]:
+            c = r["particles"]
+            out.append(f"| {r['path']} | `{r['cases_file']}` | {', '.join(f'{v:.1f}' for v in r['seconds'])} | "
+                       f"**{r['median_s']:.1f} s** | {c['total']:,} | {c['fluid']:,} | {c['wall']:,} | {c['dummy']:,} |")
+    sdf_path = RESULTS / "sdf_libraries.json"
+    if sdf_path.exists():
+        sd = _load(sdf_path)
+        out += ["", f"### Signed distance to a mesh: libigl against trimesh (`{sd['command']}`)", "",
+                f"{_provenance(sd)}. Seconds for {sd['results'][0]['points']:,} random points (trimesh: timed on "
+                "fewer, scaled).", "",
+                "| mesh | triangles | libigl, full | libigl, band ±0.05 (as mpsflow asks) | trimesh | largest difference |",
+                "|---|---|---|---|---|---|"]
+        for r in sd["results"]:
+            tm = "n/a" if r.get("trimesh_s_scaled") is None else f"{r['trimesh_s_scaled']:.0f}"
+            diff = "" if r.get("max_difference") is None else f"{r['max_difference']:.1e}"
+            out.append(f"| {r['mesh']} | {r['triangles']:,} | {r['libigl_full_s']:.2f} | {r['libigl_band_s']:.2f} | {tm} | {diff} |")
+    vw_path = RESULTS / "vtu_writer.json"
+    if vw_path.exists():
+        vw = _load(vw_path)
+        out += ["", f"### Particle files (`{vw['command']}`)", "",
+                f"{_provenance(vw)}. A frame of `{vw['case']}` after {vw['steps']} steps, {vw['particles']:,} particles; "
+                f"the old writer from commit {vw['base']}. VTK's own reader gives back the points and pressures "
+                f"bit for bit: {vw['vtk_reader_matches']}.", "",
+                "| writer | MB per frame | seconds per frame (repeats) | median |", "|---|---|---|---|"]
+        for r in vw["results"]:
+            out.append(f"| {r['writer']} | {r['mb']:.1f} | {', '.join(f'{v:.2f}' for v in r['seconds'])} | **{r['median_s']:.2f}** |")
+    return out
 
 
 BLOCKS = {

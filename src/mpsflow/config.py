@@ -72,6 +72,16 @@ def _motion_keys(what: str) -> dict[str, Key]:
     }
 
 
+def _mesh_keys(what: str, required: bool = False) -> dict[str, Key]:
+    """Keys of a triangle-mesh surface (docs/method.md §5, :mod:`mpsflow.meshes`)."""
+    return {
+        "mesh": Key("str", REQUIRED if required else None, f"{what}: a closed triangle surface (STL, OBJ, PLY or OFF file), relative to the case file; copied into the run folder (meshes/). In 2D the case uses its section by the plane z = 0"),
+        "scale": Key("float", 1.0, "mesh: factor from the file's units to metres (0.001 for millimetres), applied first", _positive),
+        "rotate": Key("vec3", [0.0, 0.0, 0.0], "mesh: rotation [degrees] about the fixed x, then y, then z axis, applied after the scale"),
+        "translate": Key("vec3", [0.0, 0.0, 0.0], "mesh: translation [m], applied last"),
+    }
+
+
 # Defaults, documented in one place. Radii are in units of the particle spacing l0.
 SCHEMA: dict[str, dict[str, Key]] = {
     "case": {
@@ -123,8 +133,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "checkpoint_keep": Key("int", 2, "number of most recent checkpoints kept", _positive),
     },
     "tank": {
-        "inner_min": Key("vec", REQUIRED, "lower corner of the tank's inside [m]"),
-        "inner_max": Key("vec", REQUIRED, "upper corner of the tank's inside [m]; the top is open"),
+        "inner_min": Key("vec", None, "lower corner of the tank's inside [m] (a box tank; or give tank.mesh)"),
+        "inner_max": Key("vec", None, "upper corner of the tank's inside [m]; the top is open"),
+        **_mesh_keys("instead of inner_min / inner_max: the surface of the tank's inside (the fluid side is its inside)"),
+        "open_top": Key("bool", True, "the tank has no lid: the lattice ends below its rim (a box's top face, a mesh's highest point) and a tank mesh may be open there; false: a closed tank, walls all round"),
         **_motion_keys("tank, its walls and the obstacles without a motion of their own"),
     },
     "bend": {  # instead of [tank]: the dam break through a 90° bend (docs/bend/README.md); 3D only
@@ -146,11 +158,15 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
 }
 
-# Arrays of tables: [[fluid]], [[obstacle]], [[pressure_probe]], [[level_gauge]].
+# Arrays of tables: [[fluid]], [[obstacle]], [[solid]], [[pressure_probe]], [[level_gauge]].
 TABLE_SCHEMA: dict[str, dict[str, Key]] = {
     "fluid": {
-        "min": Key("vec", REQUIRED, "lower corner of a block of fluid at rest [m]"),
-        "max": Key("vec", REQUIRED, "upper corner [m]"),
+        "min": Key("vec", None, "lower corner of a block of fluid at rest [m] (or give fluid.mesh)"),
+        "max": Key("vec", None, "upper corner [m]"),
+        **_mesh_keys("instead of min / max: the surface of a region of fluid at rest (the lattice points inside it, minus solids)"),
+    },
+    "solid": {
+        **_mesh_keys("a fixed solid (its inside is solid): a pier, a slope, a baffle; it may reach into the tank's walls", required=True),
     },
     "obstacle": {
         "min": Key("vec", REQUIRED, "lower corner of a solid box inside the tank [m]"),
@@ -179,6 +195,7 @@ class Case:
     path: str = "<case>"
     overrides: list = field(default_factory=list)
     derived: set = field(default_factory=set)  # "section.key" filled from other keys, not given
+    meshes: dict = field(default_factory=dict)  # "tank", "solid[k]", "fluid[i]" -> meshes.Mesh, placed
 
     def __getattr__(self, name):
         data = self.__dict__.get("data")
@@ -227,6 +244,12 @@ def _coerce(path, dotted, key: Key, value, dim):
             isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
         ):
             raise _err(path, dotted, f"must be a list of numbers, got {value!r}")
+        value = [float(v) for v in value]
+    elif kind == "vec3":
+        if not isinstance(value, list) or len(value) != 3 or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
+        ):
+            raise _err(path, dotted, f"must be a list of 3 numbers, got {value!r}")
         value = [float(v) for v in value]
     elif kind == "vec":
         if not isinstance(value, list) or not all(
@@ -298,8 +321,9 @@ def validate(raw: dict, path: str = "<case>", overrides=()) -> Case:
         data[name] = [_fill_section(path, f"{name}[{i}]", it, schema, dim) for i, it in enumerate(items)]
         if name in REQUIRED_TABLES and not items and "bend" not in raw:
             raise _err(path, name, f"at least one [[{name}]] block is required")
-    derived = _derived_defaults(data, dim)
-    case = Case(data=data, path=str(path), overrides=list(overrides), derived=derived)
+    meshes = _load_meshes(data, str(path), dim)
+    derived = _derived_defaults(data, dim, meshes)
+    case = Case(data=data, path=str(path), overrides=list(overrides), derived=derived, meshes=meshes)
     _check_consistency(case)
     return case
 
@@ -322,16 +346,79 @@ def _bend_probes(b):
     return out
 
 
-def fluid_top(data, dim) -> float:
+def _load_meshes(data, path, dim) -> dict:
+    """Read, place and check every mesh of the case (:mod:`mpsflow.meshes`); a box and a mesh for
+    the same thing is an error. Returns {"tank" | "solid[k]" | "fluid[i]": Mesh}."""
+    entries = []
+    if data["tank"].get("enabled"):
+        t = data["tank"]
+        box = t["inner_min"] is not None or t["inner_max"] is not None
+        if box and t["mesh"] is not None:
+            raise _err(path, "tank.mesh", "give either tank.inner_min / inner_max (a box) or tank.mesh, not both")
+        if not box and t["mesh"] is None:
+            raise _err(path, "tank.inner_min", "is required (with tank.inner_max), or give tank.mesh")
+        if box and (t["inner_min"] is None or t["inner_max"] is None):
+            missing = "inner_min" if t["inner_min"] is None else "inner_max"
+            raise _err(path, f"tank.{missing}", "is required with the other corner of the box")
+        if t["mesh"] is not None:
+            entries.append(("tank", t, t["open_top"]))
+    for i, blk in enumerate(data["fluid"]):
+        box = blk["min"] is not None or blk["max"] is not None
+        if box and blk["mesh"] is not None:
+            raise _err(path, f"fluid[{i}].mesh", "give either min / max (a box) or mesh, not both")
+        if blk["mesh"] is None and (blk["min"] is None or blk["max"] is None):
+            missing = "min" if blk["min"] is None else "max"
+            raise _err(path, f"fluid[{i}].{missing}", "is required (the block's corners), or give fluid.mesh")
+        if blk["mesh"] is not None:
+            entries.append((f"fluid[{i}]", blk, False))
+    entries += [(f"solid[{k}]", s, False) for k, s in enumerate(data["solid"])]
+    if not entries:
+        return {}
+    if any(k.startswith("fluid") for k, _, _ in entries) and data["case"]["fluid_lattice"] == "close_packed":
+        raise _err(path, "case.fluid_lattice", "'close_packed' fills [[fluid]] boxes only; use 'square' with fluid meshes")
+    from . import meshes
+
+    out = {}
+    for name, entry, open_top in entries:
+        m = meshes.load(entry, name, path, open_top=open_top)
+        if dim == 2:
+            need = 8 * data["case"]["spacing"]
+            if m.bounds[0][2] > -need or m.bounds[1][2] < need:
+                raise _err(path, f"{name}.mesh", f"a 2D case uses the mesh's section by the plane z = 0: the surface "
+                           f"must reach at least {need:g} m (8 l0) on both sides of it (it spans z = "
+                           f"{m.bounds[0][2]:.4g} .. {m.bounds[1][2]:.4g} m); extrude the profile further or translate it")
+        out[name] = m
+    return out
+
+
+def box_of(data, dim, meshes, name: str) -> tuple[list, list]:
+    """Lower and upper corner of a box, or of a mesh's bounding box: name "tank" or "fluid[i]"."""
+    if name in meshes:
+        b = meshes[name].bounds
+        return list(b[0][:dim]), list(b[1][:dim])
+    sec = data["tank"] if name == "tank" else data["fluid"][int(name[6:-1])]
+    lo, hi = ("inner_min", "inner_max") if name == "tank" else ("min", "max")
+    return sec[lo], sec[hi]
+
+
+def tank_floor(case) -> float:
+    """Height of the tank's floor (the bend's: 0)."""
+    if not case.tank.get("enabled"):
+        return 0.0
+    return box_of(case.data, case.dim, case.meshes, "tank")[0][case.dim - 1]
+
+
+def fluid_top(data, dim, meshes=None) -> float:
     """Height of the highest water at rest above the floor (for the Courant and speed limits)."""
-    tops = [b["max"][dim - 1] for b in data["fluid"]]
+    meshes = meshes or {}
+    tops = [box_of(data, dim, meshes, f"fluid[{i}]")[1][dim - 1] for i in range(len(data["fluid"]))]
     if data["bend"].get("enabled"):
         tops.append(data["bend"]["water_depth"])
-    floor = data["tank"]["inner_min"][dim - 1] if data["tank"].get("enabled") else 0.0
+    floor = box_of(data, dim, meshes, "tank")[0][dim - 1] if data["tank"].get("enabled") else 0.0
     return max(tops) - floor if tops else 0.0
 
 
-def _derived_defaults(data, dim) -> set:
+def _derived_defaults(data, dim, meshes=None) -> set:
     """Fill the keys whose default follows other keys; returns their names ("time.output_interval")."""
     phys, meth, tim = data["physics"], data["method"], data["time"]
     derived = {f"{sec}.{k}" for sec in ("physics", "method", "time") for k, v in data[sec].items() if v is None}
@@ -356,7 +443,7 @@ def _derived_defaults(data, dim) -> set:
         tim["checkpoint_interval"] = tim["end_time"] / 10.0
     if meth["speed_limit"] is None:
         g = math.sqrt(sum(x * x for x in phys["gravity"]))
-        meth["speed_limit"] = 4.0 * math.sqrt(2.0 * max(g, 1e-12) * max(fluid_top(data, dim), 1e-12))
+        meth["speed_limit"] = 4.0 * math.sqrt(2.0 * max(g, 1e-12) * max(fluid_top(data, dim, meshes), 1e-12))
     return derived
 
 
@@ -386,7 +473,7 @@ def _check_consistency(case: Case):
     if len(g) != dim:
         raise _err(p, "physics.gravity", f"must have {dim} components")
     if d["tank"].get("enabled"):
-        lo, hi = d["tank"]["inner_min"], d["tank"]["inner_max"]
+        lo, hi = box_of(d, dim, case.meshes, "tank")
         for a in range(dim):
             if hi[a] - lo[a] < 2 * l0:
                 raise _err(p, "tank.inner_max", f"the tank must be at least 2 l0 wide along axis {a}")
@@ -407,6 +494,14 @@ def _check_consistency(case: Case):
         hi = [max(bx[1][a] for bx in boxes) for a in range(3)]
     gmag = math.sqrt(sum(x * x for x in g))
     for i, blk in enumerate(d["fluid"]):
+        if blk["mesh"] is not None:
+            flo, fhi = box_of(d, dim, case.meshes, f"fluid[{i}]")
+            for a in range(dim):
+                if flo[a] < lo[a] - 0.5 * l0 or fhi[a] > hi[a] + 0.5 * l0:
+                    raise _err(p, f"fluid[{i}].mesh", f"{blk['mesh']!r} reaches outside the tank's inside along "
+                               f"axis {a} ({flo[a]:.4g} .. {fhi[a]:.4g} m, the tank {lo[a]:.4g} .. {hi[a]:.4g} m); "
+                               "check its scale and translate")
+            continue
         for a in range(dim):
             if blk["max"][a] <= blk["min"][a]:
                 raise _err(p, f"fluid[{i}].max", f"must exceed fluid[{i}].min along axis {a}")
@@ -419,9 +514,16 @@ def _check_consistency(case: Case):
         for a in range(dim):
             if ob["max"][a] <= ob["min"][a]:
                 raise _err(p, f"obstacle[{j}].max", f"must exceed obstacle[{j}].min along axis {a}")
+    for k, sol in enumerate(d["solid"]):
+        bounds = case.meshes[f"solid[{k}]"].bounds
+        slo, shi = bounds[0][:dim], bounds[1][:dim]
+        if any(shi[a] <= lo[a] or slo[a] >= hi[a] for a in range(dim)):
+            fmt = lambda v: "[" + ", ".join(f"{x:.4g}" for x in v) + "]"  # noqa: E731
+            raise _err(p, f"solid[{k}].mesh", f"{sol['mesh']!r} lies outside the tank's inside ({fmt(slo)} .. {fmt(shi)} m, "
+                       f"the tank {fmt(lo)} .. {fmt(hi)} m); check its scale and translate")
     _check_motions(case, lo, hi)
     # Courant check: a free fall from the highest fluid to the floor must stay near courant_max.
-    height = fluid_top(d, dim)
+    height = fluid_top(d, dim, case.meshes)
     vmax = math.sqrt(2.0 * gmag * height) if gmag > 0 else 0.0
     dt, cmax = d["time"]["dt"], d["method"]["courant_max"]
     if vmax * dt / l0 > 5.0 * cmax:

@@ -6,7 +6,16 @@ depth from the open space by a Chebyshev distance (a 3×3(×3) dilation per laye
 filled): depth 1..wall_layers are wall particles, the next dummy_layers are dummy particles,
 deeper solid points are dropped. Fluid particles are the open points inside a fluid block, or,
 with ``case.fluid_lattice = "close_packed"``, the open points of a hexagonal / FCC fill of each
-block (:mod:`mpsflow.lattice`). The top of the tank is open: the grid ends at its rim.
+block (:mod:`mpsflow.lattice`). The top of the tank is open (``tank.open_top``): the grid ends at
+its rim.
+
+Meshes (docs/method.md §5, "Geometry from meshes"; :mod:`mpsflow.meshes`): a tank mesh's inside
+is open, a ``[[solid]]``'s inside is not; a solid point's layer is counted from its signed
+distance d to the mesh surface, depth = ceil(d / l0 + 1/2) (docs/method.md eq. 28: slanted and curved walls get
+complete layers; for a box's faces this is the count the dilation gives), among the points the
+dilation reaches; a point in several solids takes its deepest count. The layers are centred on
+the surface (a point less than l0 / 2 outside it is in the first layer), so no fluid point lies
+closer than l0 / 2 to a solid. A ``[[fluid]]`` mesh fills its open inside points.
 """
 
 from __future__ import annotations
@@ -104,10 +113,13 @@ def build_particles(case: Case) -> tuple[ParticleSet, Domain]:
 
 
 def build_tank(case: Case) -> tuple[ParticleSet, Domain]:
-    """An open-top tank (inner box), obstacles and fluid blocks."""
-    lo = np.array(case.tank["inner_min"], dtype=float)
-    hi = np.array(case.tank["inner_max"], dtype=float)
-    return _build(case, [(lo, hi)], lo, hi, anchor=lo, splash=hi[case.dim - 1] - lo[case.dim - 1])
+    """A tank (inner box or mesh; open-top unless ``tank.open_top = false``), obstacles, solids
+    and fluid."""
+    from .config import box_of
+
+    lo, hi = (np.array(v, dtype=float) for v in box_of(case.data, case.dim, case.meshes, "tank"))
+    boxes = [] if "tank" in case.meshes else [(lo, hi)]
+    return _build(case, boxes, lo, hi, anchor=lo, splash=hi[case.dim - 1] - lo[case.dim - 1])
 
 
 def bend_boxes(bend: dict) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -178,6 +190,49 @@ def _close_packed_fluid(lat: Lattice, blocks, open_mask: np.ndarray, solid_parti
     return pts[:, ok]
 
 
+MESH_TOL = 1e-6  # in l0: a lattice point this close to a mesh surface counts as on it
+
+
+def _mesh_distances(case: Case, lat: Lattice, layers: int):
+    """Signed distances of the lattice points to the case's meshes ({"tank" | "solid[k]" |
+    "fluid[i]": grid}, :func:`meshes.grid_signed_distance`), which points each solid mesh (and the
+    tank mesh's outside) makes solid, and the layer count each point gets from them (0 where
+    none; docs/method.md §5): a point at distance d into the solid side, d > -l0 / 2, is solid,
+    in layer ceil(d / l0 + 1/2). The layers are centred on the surface, so the lattice stays
+    complete across a slanted or curved wall and no fluid point lies closer than l0 / 2 to it;
+    a box whose faces lie halfway between lattice points gets the box's own particles."""
+    shape, l0 = lat.shape, lat.l0
+    depth = np.zeros(shape, dtype=np.int8)
+    if not case.meshes:
+        return depth, {}, {}
+    from .meshes import grid_signed_distance
+
+    band = (layers + 1) * l0
+    sdf = {name: grid_signed_distance(m, lat.origin, shape, l0, band) for name, m in case.meshes.items()}
+    solid = {}
+    for name, s in sdf.items():
+        if name.startswith("fluid"):
+            continue
+        into = (s if name == "tank" else -s) + 0.5 * l0  # distance into the solid side, plus l0 / 2
+        solid[name] = into > MESH_TOL * l0
+        count = np.ceil(np.where(solid[name], into, 0.0) / l0 - MESH_TOL)
+        depth = np.maximum(depth, np.where(solid[name], np.minimum(count, 127), 0).astype(np.int8))
+    return depth, solid, sdf
+
+
+def _mesh_fluid(case: Case, i: int, inside: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    """The lattice points a [[fluid]] mesh fills; an error when it holds none, or none outside
+    the solids."""
+    key, name = f"fluid[{i}].mesh", case.fluid[i]["mesh"]
+    if not inside.any():
+        raise CaseError(f"{case.path}: [{key}] {name!r} holds no lattice point at spacing {case.l0:g} m; "
+                        "make it larger than l0 (check its scale) or refine case.spacing")
+    if not (inside & allowed).any():
+        raise CaseError(f"{case.path}: [{key}] {name!r} lies inside a solid or the tank's walls (no point of it "
+                        "is open); move it into the open part of the tank")
+    return inside
+
+
 def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> tuple[ParticleSet, Domain]:
     """Particles on the lattice x = anchor + (i + 1/2) l0 from the open boxes, obstacles and fluid
     blocks. The grid spans the boxes plus wall and dummy layers on every side but the top (open)
@@ -187,8 +242,11 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
     layers = case.walls["wall_layers"] + case.walls["dummy_layers"]
     imin = np.floor((lo - anchor) / l0 + 1e-9).astype(int) - layers
     imax = np.ceil((hi - anchor) / l0 - 1e-9).astype(int) + layers  # exclusive
-    # open top: the grid ends with the last lattice row below the rim (no layers, no lid above it)
-    imax[dim - 1] = int(np.ceil((hi[dim - 1] - anchor[dim - 1]) / l0 - 0.5 - 1e-9))
+    open_top = case.bend.get("enabled") or case.tank["open_top"]
+    if open_top:  # the grid ends with the last lattice row below the rim (no layers, no lid above it)
+        imax[dim - 1] = int(np.ceil((hi[dim - 1] - anchor[dim - 1]) / l0 - 0.5 - 1e-9))
+    else:
+        splash = 0.0
     if open_end == "y+":
         imax[1] -= layers
     elif open_end == "y-":
@@ -205,6 +263,9 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
     open_mask = np.zeros(shape, dtype=bool)
     for blo, bhi in boxes:
         open_mask |= _inside(lat, blo[:dim], bhi[:dim])
+    mesh_depth, mesh_solid, sdf = _mesh_distances(case, lat, layers)
+    if "tank" in mesh_solid:
+        open_mask |= ~mesh_solid["tank"]
     # the solid each point belongs to (docs/method.md §6): 0 the tank, k + 1 obstacle k. A fixed
     # obstacle is cut out of the open space; a moving one is not (the tank's walls under and beside
     # it stay complete for when it has moved away) and gets its own layers inside its box.
@@ -218,11 +279,17 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
         else:
             own = classify_solid(~box, wl, dl)
             moving[box] = own[box]
+    for k in range(len(case.data["solid"])):
+        inside = mesh_solid[f"solid[{k}]"]
+        open_mask &= ~inside
+        body[inside] = len(case.obstacle) + 1 + k
     depth = classify_solid(open_mask, wl, dl)
+    reached = depth >= 1
+    depth[reached] = np.maximum(depth[reached], mesh_depth[reached])
     depth[moving > 0] = moving[moving > 0]
     open_fluid = open_mask & ~(body > 0)  # no fluid inside an obstacle's box, moving or not
     fluid = np.zeros_like(open_mask)
-    blocks = list(case.fluid)
+    blocks = [b for b in case.fluid if b["mesh"] is None]
     if case.bend.get("enabled"):
         b = case.bend
         blocks.append({"min": [0.0, 0.0, 0.0], "max": [b["reservoir_length"], b["reservoir_width"], b["water_depth"]]})
@@ -232,6 +299,9 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
     if not close_packed:
         for blk in blocks:
             fluid |= _inside(lat, np.array(blk["min"]), np.array(blk["max"]))
+        for i, blk in enumerate(case.fluid):
+            if blk["mesh"] is not None:
+                fluid |= _mesh_fluid(case, i, sdf[f"fluid[{i}]"] < -MESH_TOL * l0, open_fluid)
         fluid &= open_fluid
     if not fluid.any() and extra.shape[1] == 0:
         raise CaseError(f"{case.path}: [fluid] the fluid blocks contain no particle at spacing {l0:g} m; "

@@ -1,7 +1,7 @@
 """Prescribed wall motion (docs/method.md §6, eqs. 21–24): solids that translate with a given
 displacement d(t) — a gate lifted out of the water, a sloshing tank, a piston wave maker.
 
-A solid ("body") is the tank (body 0) or an ``[[obstacle]]`` (body k + 1 for obstacle k). Each
+A solid ("body") is the tank (body 0), an ``[[obstacle]]`` (body k + 1 for obstacle k) or a ``[[solid]]`` mesh (after the obstacles; it moves with the tank). Each
 particle carries its body (``ParticleSet.body``; fluid: -1). A body moves by a translation d(t)
 with d(0) = 0 (the case's geometry is the position at t = 0): ``linear`` (a constant velocity
 between a start and a stop time), ``harmonic`` (A axis (sin(2π t / T + φ) − sin φ)) or ``table``
@@ -177,13 +177,14 @@ def table_files(data: dict) -> list[tuple[str, int | None]]:
 
 class WallMotions:
     """The motions of a case's bodies: body 0 the tank, body k + 1 obstacle k (its own motion, or
-    the tank's when it has none)."""
+    the tank's when it has none), then the [[solid]] meshes (with the tank)."""
 
     def __init__(self, case):
         dim, path = case.dim, case.path
         tank = from_section(case.tank, "tank", path, dim) if case.tank.get("enabled") else None
         self.motions = [tank] + [from_section(ob, f"obstacle[{j}]", path, dim) or tank
                                  for j, ob in enumerate(case.obstacle)]
+        self.motions += [tank] * len(case.data.get("solid", []))
         self.moving = any(m is not None for m in self.motions)
         self.dt = case.time["dt"]
 

@@ -23,7 +23,7 @@ MARKER = ".mpsflow-run"
 # Top-level entries that `mpsflow run`, `mpsflow plot` and `mpsflow validate` write into a folder.
 WRITTEN = frozenset({
     MARKER, "particles.pvd", "vtk", "probes.csv", "summary.json", "case.toml", "log.txt",
-    "centreline_profiles.csv", "checkpoints", "figures", "geometry", "motion",
+    "centreline_profiles.csv", "checkpoints", "figures", "geometry", "motion", "meshes",
     "report.json", "report.html", "report.md", "runs",
 })
 _TEMPORARY = re.compile(r"^\..+\.tmp\d+$")  # output.atomic_write's temporary names

@@ -1,13 +1,13 @@
 """Output: ParaView time series (PVD + VTU), probe CSV, the JSON summary. Never half-written.
 
 Every file is written to a temporary name in its folder and renamed into place, so a reader (or
-a crash) never sees a partial file. VTU files use inline base64 binary arrays, which ParaView and
-the ``vtk`` package read; no VTK library is needed to write them.
+a crash) never sees a partial file. VTU files are written by meshio as compressed binary
+(zlib), which ParaView and VTK's own reader read; meshio is imported only when a file is
+written or read.
 """
 
 from __future__ import annotations
 
-import base64
 import json
 import os
 from pathlib import Path
@@ -29,85 +29,89 @@ def atomic_write(path: Path, data: bytes | str) -> None:
     os.replace(tmp, path)
 
 
-_VTK_TYPES = {np.float32: "Float32", np.float64: "Float64", np.int32: "Int32", np.int64: "Int64",
-              np.uint8: "UInt8", np.uint32: "UInt32"}
+def write_vtu(path: Path, points, cells: list, point_data: dict | None = None, cell_data: dict | None = None) -> None:
+    """A VTK UnstructuredGrid file through meshio, binary and zlib-compressed, written to a
+    temporary name and renamed into place. ``cells``: meshio's [(type, connectivity)] blocks."""
+    import meshio
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    mesh = meshio.Mesh(np.ascontiguousarray(points, dtype=np.float64), cells, point_data=point_data or {},
+                       cell_data=cell_data or {})
+    meshio.write(tmp, mesh, file_format="vtu", binary=True, compression="zlib")
+    fd = os.open(tmp, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    os.replace(tmp, path)
 
 
-def _data_array(name: str, arr: np.ndarray, ncomp: int = 1) -> str:
-    arr = np.ascontiguousarray(arr)
-    raw = arr.tobytes()
-    header = np.array([len(raw)], dtype=np.uint64).tobytes()
-    payload = base64.b64encode(header + raw).decode("ascii")
-    vtype = _VTK_TYPES[arr.dtype.type]
-    return (f'<DataArray type="{vtype}" Name="{name}" NumberOfComponents="{ncomp}" format="binary">'
-            f"{payload}</DataArray>\n")
-
-
-def vtu_bytes(p: ParticleSet) -> bytes:
-    """A VTK UnstructuredGrid of the particles as vertex cells, with the point arrays
-    ``id``, ``velocity``, ``pressure``, ``number_density``, ``type``, ``free_surface``, ``body``
-    (the solid a wall or dummy particle belongs to: 0 the tank, k + 1 obstacle k; fluid -1)."""
+def write_particles_vtu(path: Path, p: ParticleSet) -> None:
+    """The particles as VTK vertex cells with the point arrays ``id``, ``velocity``, ``pressure``,
+    ``number_density``, ``type``, ``free_surface``, ``body`` (the solid a wall or dummy particle
+    belongs to: 0 the tank, then the obstacles and the solids; fluid -1)."""
     n = p.n
-    pts = np.ascontiguousarray(p.pos.T, dtype=np.float64)
-    vel = np.ascontiguousarray(p.vel.T, dtype=np.float32)
-    parts = [
-        '<?xml version="1.0"?>\n',
-        '<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">\n',
-        f'<UnstructuredGrid><Piece NumberOfPoints="{n}" NumberOfCells="{n}">\n',
-        "<PointData Scalars=\"pressure\" Vectors=\"velocity\">\n",
-        _data_array("id", p.id.astype(np.int64)),
-        _data_array("velocity", vel, 3),
-        _data_array("pressure", p.pressure.astype(np.float32)),
-        _data_array("number_density", p.number_density.astype(np.float32)),
-        _data_array("type", p.ptype.astype(np.uint8)),
-        _data_array("free_surface", p.free_surface.astype(np.uint8)),
-        _data_array("body", p.body.astype(np.int32)),
-        "</PointData>\n<Points>\n",
-        _data_array("Points", pts, 3),
-        "</Points>\n<Cells>\n",
-        _data_array("connectivity", np.arange(n, dtype=np.int64)),
-        _data_array("offsets", np.arange(1, n + 1, dtype=np.int64)),
-        _data_array("types", np.ones(n, dtype=np.uint8)),
-        "</Cells>\n</Piece></UnstructuredGrid>\n</VTKFile>\n",
-    ]
-    return "".join(parts).encode("ascii")
+    data = {
+        "id": p.id.astype(np.int64),
+        "velocity": np.ascontiguousarray(p.vel.T, dtype=np.float32),
+        "pressure": p.pressure.astype(np.float32),
+        "number_density": p.number_density.astype(np.float32),
+        "type": p.ptype.astype(np.uint8),
+        "free_surface": p.free_surface.astype(np.uint8),
+        "body": p.body.astype(np.int32),
+    }
+    write_vtu(path, p.pos.T, [("vertex", np.arange(n, dtype=np.int64).reshape(-1, 1))], point_data=data)
 
 
 def read_vtu(path) -> dict:
-    """Read back the arrays of a VTU written by :func:`vtu_bytes` (for tests and tools)."""
-    import re
+    """The point arrays of a VTU file (meshio), with its points as ``Points`` (n, 3)."""
+    import meshio
 
-    text = Path(path).read_text()
-    out = {}
-    for m in re.finditer(r'<DataArray type="(\w+)" Name="(\w+)" NumberOfComponents="(\d)" format="binary">([^<]*)</DataArray>', text):
-        vtype, name, ncomp, payload = m.group(1), m.group(2), int(m.group(3)), m.group(4)
-        raw = base64.b64decode(payload)[8:]
-        dtype = {v: k for k, v in _VTK_TYPES.items()}[vtype]
-        arr = np.frombuffer(raw, dtype=dtype)
-        out[name] = arr.reshape(-1, ncomp) if ncomp > 1 else arr
+    mesh = meshio.read(path, file_format="vtu")
+    out = {k: np.asarray(v) for k, v in mesh.point_data.items()}
+    out["Points"] = np.asarray(mesh.points)
     return out
 
 
 class RunWriter:
-    """Writes a run's folder: ``particles.pvd`` + ``vtk/*.vtu``, ``probes.csv``, ``summary.json``."""
+    """Writes a run's folder: ``particles.pvd`` + ``vtk/*.vtu``, ``probes.csv``, ``summary.json``,
+    and the solids' surfaces (``geometry/solids.vtu``, one file per frame when walls move; part 1
+    of every time step in the PVD, so ParaView shows the water and the walls together)."""
 
-    def __init__(self, out: Path):
+    def __init__(self, out: Path, surfaces=None, motions=None):
         self.out = Path(out)
         (self.out / "vtk").mkdir(parents=True, exist_ok=True)
         self.frames: list[tuple[float, str]] = []
         self.probe_rows: list[list[float]] = []
         self.probe_names: list[str] = []
+        self.surfaces = surfaces  # surfaces.Surfaces or None
+        self.motions = motions if motions is not None and motions.moving else None  # motion.WallMotions
+
+    def geometry_file(self, frame: int) -> str:
+        return "geometry/solids.vtu" if self.motions is None else f"geometry/solids_{frame:05d}.vtu"
 
     def write_particles(self, p: ParticleSet, t: float) -> None:
         name = f"vtk/particles_{len(self.frames):05d}.vtu"
-        atomic_write(self.out / name, vtu_bytes(p))
+        write_particles_vtu(self.out / name, p)
+        if self.surfaces is not None:
+            from . import surfaces
+
+            geo = self.out / self.geometry_file(len(self.frames))
+            if self.motions is not None or not geo.exists():
+                geo.parent.mkdir(exist_ok=True)
+                surfaces.write(geo, self.surfaces, None if self.motions is None else self.motions.displacement(t))
         self.frames.append((t, name))
         self.write_pvd()
 
     def write_pvd(self) -> None:
-        rows = "".join(f'<DataSet timestep="{t:.9g}" group="" part="0" file="{f}"/>\n' for t, f in self.frames)
+        rows = []
+        for k, (t, f) in enumerate(self.frames):
+            rows.append(f'<DataSet timestep="{t:.9g}" group="" part="0" file="{f}"/>\n')
+            if self.surfaces is not None:
+                rows.append(f'<DataSet timestep="{t:.9g}" group="" part="1" file="{self.geometry_file(k)}"/>\n')
         text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="1.0" byte_order="LittleEndian">\n'
-                f"<Collection>\n{rows}</Collection>\n</VTKFile>\n")
+                f"<Collection>\n{''.join(rows)}</Collection>\n</VTKFile>\n")
         atomic_write(self.out / "particles.pvd", text)
 
     def add_probe_row(self, t: float, values) -> None:

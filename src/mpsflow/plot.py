@@ -1,7 +1,9 @@
 """``mpsflow plot DIR``: figures of a finished (or running) run, rendered headless (matplotlib Agg).
 
 Always: probe time series (``probes.png``) and a table of each probe's maximum
-(``probe_maxima.csv``). For the bend case also: the centreline water-level profiles like the
+(``probe_maxima.csv``). For a tank case: snapshots of the fluid coloured by speed at four
+times with the solids' outlines (``snapshot_tX.png``; 2D from the side, 3D from above with the
+solids cut at mid-depth of the water at rest). For the bend case also: the centreline water-level profiles like the
 paper's Fig. 4 (``centreline_profiles.png``), top-view snapshots coloured by speed at the profile
 times (``snapshot_tX.png``, Fig. 3/6), and the free-surface speed around the bend at the last
 profile time (``surface_velocity_tX.png`` + ``.csv``, Fig. 5).
@@ -29,7 +31,8 @@ def _frames(out: Path) -> list[tuple[float, Path]]:
     import xml.etree.ElementTree as ET
 
     root = ET.parse(out / "particles.pvd").getroot()
-    return [(float(d.get("timestep")), out / d.get("file")) for d in root.findall("./Collection/DataSet")]
+    return [(float(d.get("timestep")), out / d.get("file")) for d in root.findall("./Collection/DataSet")
+            if d.get("part", "0") == "0"]  # part 1: the solids' surfaces
 
 
 def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
@@ -153,6 +156,77 @@ def plot_bend(out: Path, figdir: Path, case) -> list[Path]:
     return made
 
 
+def solid_outlines(out: Path, z_cut: float | None = None) -> list[np.ndarray]:
+    """Line segments (K, 2, 2) in the view plane of the solids' surfaces a run wrote (its
+    ``geometry/solids*.vtu`` at t = 0: 2D segments as written, 3D triangles cut at ``z_cut``)."""
+    geo = out / "geometry" / "solids.vtu"
+    if not geo.exists():
+        geo = out / "geometry" / "solids_00000.vtu"
+    if not geo.exists():
+        return []
+    import meshio
+
+    mesh = meshio.read(geo, file_format="vtu")
+    segs = []
+    for block in mesh.cells:
+        pts = np.asarray(mesh.points)
+        if block.type == "line":
+            segs.append(pts[np.asarray(block.data)][:, :, :2])
+        elif block.type == "triangle" and z_cut is not None:
+            from trimesh import Trimesh
+            from trimesh.intersections import mesh_plane
+
+            cut = mesh_plane(Trimesh(pts, np.asarray(block.data), process=False), [0.0, 0.0, 1.0], [0.0, 0.0, z_cut])
+            segs.append(np.asarray(cut)[:, :, :2])
+    return segs
+
+
+def plot_snapshots(out: Path, figdir: Path, case) -> list[Path]:
+    """The fluid at four output times (the first, the last and two between), coloured by speed,
+    with the solids' outlines: 2D from the side, 3D from above."""
+    from matplotlib.collections import LineCollection
+
+    plt = _plt()
+    frames = _frames(out)
+    if not frames:
+        return []
+    picks = sorted({frames[round(k * (len(frames) - 1) / 3)] for k in range(4)})
+    up = case.dim - 1
+    d0 = read_vtu(picks[0][1])
+    fl0 = d0["type"] == 0
+    z_cut = None
+    if case.dim == 3:
+        z = d0["Points"][fl0, 2]
+        z_cut = 0.5 * (z.min() + z.max()) if z.size else None
+    outlines = solid_outlines(out, z_cut)
+    made = []
+    vmax = None
+    for t, path in picks:
+        d = read_vtu(path)
+        fl = d["type"] == 0
+        speed = np.sqrt((d["velocity"][fl] ** 2).sum(axis=1))
+        vmax = vmax or max(float(np.sqrt(2 * 9.81 * max(case.l0, np.ptp(d0["Points"][fl0, up]) if fl0.any() else 0))), 0.1)
+        P = d["Points"][fl]
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        order = np.argsort(P[:, 2]) if case.dim == 3 else slice(None)
+        size = 4.0 if case.dim == 2 else 1.5
+        sc = ax.scatter(P[order, 0], P[order, 1], s=size, c=speed[order], cmap="jet", vmin=0, vmax=vmax, lw=0)
+        for seg in outlines:
+            ax.add_collection(LineCollection(seg, colors="k", linewidths=1.0))
+        fig.colorbar(sc, ax=ax, label="|V| [m/s]")
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        view = "from the side" if case.dim == 2 else f"from above; solids cut at z = {z_cut:.3g} m" if z_cut is not None else "from above"
+        ax.set_title(f"{case.case['name']}, t = {t:.3f} s: fluid coloured by speed, {view}", fontsize=9)
+        fig.tight_layout()
+        made.append(figdir / f"snapshot_t{t:g}.png")
+        fig.savefig(made[-1], dpi=90)
+        plt.close(fig)
+    return made
+
+
 def plot_run(out, figdir=None) -> list[Path]:
     """Make every figure the run's outputs allow; returns the files written."""
     from .config import load_case
@@ -166,6 +240,8 @@ def plot_run(out, figdir=None) -> list[Path]:
         made += plot_probes(out, figdir, case)
     if case.bend.get("enabled") and (out / "centreline_profiles.csv").exists():
         made += plot_bend(out, figdir, case)
+    elif not case.bend.get("enabled") and (out / "particles.pvd").exists():
+        made += plot_snapshots(out, figdir, case)
     return made  # the run's own files (summary.json included) are left as the run wrote them
 
 

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from .config import tank_floor
 from .particles import FLUID, WALL, ParticleSet
 
 
 class Probes:
     def __init__(self, case, n0: float):
         self.dim, self.l0, self.n0 = case.dim, case.l0, n0
-        self.floor = case.tank["inner_min"][case.dim - 1] if case.tank.get("enabled") else 0.0
+        self.floor = tank_floor(case)
         self.pressure = [(pr["name"], np.array(pr["position"] + [0.0] * (3 - case.dim)), pr["radius"] * case.l0)
                          for pr in case.pressure_probe]
         self.levels = [(g["name"], np.array(g["position"], dtype=float), g["radius"] * case.l0)

@@ -17,10 +17,12 @@ from . import __version__, checkpoint
 from .threads import SHARE as thread_share
 from .config import Case, CaseError, load_case, run_intervals
 from .geometry import build_particles
+from .motion import WallMotions
 from .output import RunWriter, atomic_write
 from .outdir import RunError, prepare as prepare_out_dir
 from .particles import FLUID
 from .probes import CentrelineProfiles, Probes
+from .surfaces import solid_surfaces
 from .timestep import STAGES, Simulation
 
 
@@ -85,25 +87,31 @@ def make_simulation(case: Case, device: str = "cpu", precision: str = "float64")
     return sim
 
 
-def copy_motion_tables(case: Case, out: Path) -> list:
-    """Motion tables (docs/method.md §6) into ``out/motion/``, and the case's paths to those copies
-    (relative to ``out``), so that the run folder's case.toml (a resumed run's case) holds all it
-    needs. Returns (case entry, copy) pairs."""
+def copy_case_files(case: Case, out: Path) -> list:
+    """The files a case names, motion tables (docs/method.md §6) into ``out/motion/`` and meshes
+    into ``out/meshes/``, and the case's paths to those copies (relative to ``out``), so that the
+    run folder's case.toml (a resumed run's case) holds all it needs. Returns (case entry, key,
+    copy) triples."""
     import shutil
 
     from .motion import table_files
 
+    entries = [(sec, j, "table", "motion") for sec, j in table_files(case.data)]
+    if case.tank.get("enabled") and case.tank.get("mesh"):
+        entries.append(("tank", None, "mesh", "meshes"))
+    entries += [(sec, j, "mesh", "meshes") for sec in ("fluid", "solid")
+                for j, e in enumerate(case.data[sec]) if e.get("mesh")]
     copies = []
-    for section, j in table_files(case.data):
+    for section, j, key, folder in entries:
         entry = case.data[section] if j is None else case.data[section][j]
-        src = Path(entry["table"])
+        src = Path(entry[key])
         if not src.is_absolute():
             src = Path(case.path).parent / src
         name = f"{section}{'' if j is None else j}_{src.name}"
-        (out / "motion").mkdir(exist_ok=True)
-        shutil.copyfile(src, out / "motion" / name)
-        entry["table"] = f"motion/{name}"
-        copies.append((entry, out / "motion" / name))
+        (out / folder).mkdir(exist_ok=True)
+        shutil.copyfile(src, out / folder / name)
+        entry[key] = f"{folder}/{name}"
+        copies.append((entry, key, out / folder / name))
     return copies
 
 
@@ -193,10 +201,10 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
     if not resume:
         run_intervals(case, steps * dt)  # written into case.toml: a resumed run keeps them
         prepare_out_dir(out, overwrite)
-        copies = copy_motion_tables(case, out)
+        copies = copy_case_files(case, out)
         atomic_write(out / "case.toml", f"# case as run (from {case.path}; overrides: {case.overrides})\n" + case.to_toml())
-        for entry, copy in copies:  # this run reads the copies too
-            entry["table"] = str(copy.resolve())
+        for entry, key, copy in copies:  # this run reads the copies too
+            entry[key] = str(copy.resolve())
     counts = particles.counts()
     summary = {
         "case": case.case["name"], "version": __version__, "device": backend.name,
@@ -209,7 +217,7 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
     log(f"device: {backend.name} ({summary['device_name']}), precision {precision}, threads {summary['threads']}")
     log(f"{case.case['name']}: {counts['fluid']:,} fluid, {counts['wall']:,} wall, {counts['dummy']:,} dummy, "
         f"{counts['total']:,} total particles (l0 = {case.l0:g} m)")
-    writer = RunWriter(out)
+    writer = RunWriter(out, surfaces=solid_surfaces(case), motions=WallMotions(case))
     if steps == 0 and not resume:
         writer.write_summary(summary)
         return summary
