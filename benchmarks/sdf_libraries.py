@@ -6,8 +6,8 @@
 Three meshes (a box, 12 triangles; a cylinder, 512; a sphere, 20,480), random points in a cube
 around them. libigl: the full signed distance (pseudonormal sign) and the banded query mpsflow
 makes (exact within ±0.05 of the surface, the rest NaN); trimesh's ``proximity.signed_distance``
-(needs rtree) on ``--trimesh-points`` points, scaled to ``--points``. Both agree within 3e-3 of
-the mesh size (the pseudonormal and the ray-test signs differ right at the surface).
+(needs rtree) on ``--trimesh-points`` points, scaled to ``--points``; the largest difference
+between the two on those points is recorded.
 """
 
 from __future__ import annotations
