@@ -379,3 +379,9 @@ def test_particle_and_surface_files_read_with_vtk(tmp_path):
     moved = np.abs(last - first).max(axis=1) > 0
     assert np.allclose((last - first)[moved], [0.0, 0.04, 0.0])  # the gate, lifted 1 m/s x 0.04 s
     assert moved.sum() == 4  # the four corners of its outline
+    assert main(["plot", str(out)]) == 0  # snapshots with the solids' outlines
+    assert len(list((out / "figures").glob("snapshot_t*.png"))) == 3
+    from mpsflow.plot import solid_outlines
+
+    segs = np.concatenate(solid_outlines(out))
+    assert segs.shape[1:] == (2, 2) and np.isclose(segs[..., 0].max(), 0.65)  # the slope's far end

@@ -2,12 +2,12 @@
 
     python tools/bend_convergence.py [--spacings 0.058,0.0387] [--variants paper,corrected]
                                      [--end-time 4.0] [--runs runs/bend_convergence]
-                                     [--md docs/bend/convergence.md]
+                                     [--md docs/bend/convergence.md] [--reuse-only]
 
 Runs ``cases/bend/h058.toml`` at each spacing (dt scaled with l0, as ``--spacing`` does) and each
 variant of the method (``paper``: the case as it is; ``corrected``: ``method.divergence =
 "corrected"``, docs/method.md eqs. 26-27, the cure of the collapse's push deficit), to the end time,
-each into its own folder under ``--runs`` (a finished run there is reused, a shorter one resumed). Measured from each
+each into its own folder under ``--runs`` (a finished run there is reused, a shorter or interrupted one resumed). Measured from each
 run's ``probes.csv``: the front's arrival at the bend wall (probe A1 above 100 Pa) and at the gauge
 at x = 4 m (its level above the channel bottom); from ``centreline_profiles.csv`` the free surface
 along the centreline at 3 s. Writes ``--md`` (a table and a figure beside it) and its JSON.
@@ -58,6 +58,8 @@ def main(argv=None) -> int:
     ap.add_argument("--end-time", type=float, default=4.0)
     ap.add_argument("--runs", default=str(ROOT / "runs" / "bend_convergence"))
     ap.add_argument("--md", default=str(ROOT / "docs" / "bend" / "convergence.md"))
+    ap.add_argument("--reuse-only", action="store_true",
+                    help="measure the runs already in --runs (whatever their end time), run nothing, skip the missing")
     a = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
     from mpsflow.config import load_case
@@ -71,9 +73,11 @@ def main(argv=None) -> int:
             out = Path(a.runs) / f"l0_{l0 * 1000:g}mm_{variant}"
             done = out / "summary.json"
             have = json.loads(done.read_text()) if done.exists() else {}
-            if have.get("sim_time", 0.0) < a.end_time - 1e-9:
+            if a.reuse_only and not done.exists():
+                continue
+            if not a.reuse_only and have.get("sim_time", 0.0) < a.end_time - 1e-9:
                 print(f"running {out} ...", flush=True)
-                if have.get("status") == "finished":  # a shorter run of the same case: continue it
+                if have.get("status") in ("finished", "interrupted"):  # a shorter or stopped run: continue it
                     run_case(None, out, end_time=a.end_time, progress=False, resume=True, log=lambda *x: None)
                 else:
                     run_case(case, out, end_time=a.end_time, progress=False, overwrite=True, log=lambda *x: None)

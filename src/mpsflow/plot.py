@@ -27,6 +27,16 @@ def _plt():
     return plt
 
 
+def _save(fig, path: Path, made: list) -> None:
+    """Lay out, write (90 dpi) and close a figure; note the file in ``made``."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    made.append(path)
+
+
 def _frames(out: Path) -> list[tuple[float, Path]]:
     import xml.etree.ElementTree as ET
 
@@ -76,10 +86,7 @@ def plot_probes(out: Path, figdir: Path, case) -> list[Path]:
     for ax in axs:
         if ax.lines:
             ax.legend(fontsize=6, ncol=5)
-    fig.tight_layout()
-    made.append(figdir / "probes.png")
-    fig.savefig(made[-1], dpi=90)
-    plt.close(fig)
+    _save(fig, figdir / "probes.png", made)
     maxima = probe_maxima(out)
     atomic_write(figdir / "probe_maxima.csv", "probe,maximum\n" + "".join(f"{k},{v:.6g}\n" for k, v in maxima.items()))
     made.append(figdir / "probe_maxima.csv")
@@ -103,10 +110,7 @@ def plot_bend(out: Path, figdir: Path, case) -> list[Path]:
     ax.set_title("centreline water level (paper Fig. 4: max near x = 6.7 m at 3 s; "
                  "two peaks at 5 s; high water 5.7-7.2 m at 7 s)", fontsize=8)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    made.append(figdir / "centreline_profiles.png")
-    fig.savefig(made[-1], dpi=90)
-    plt.close(fig)
+    _save(fig, figdir / "centreline_profiles.png", made)
     frames = _frames(out)
     times = [t for t in b["profile_times"]]
     for tp in times:
@@ -127,10 +131,7 @@ def plot_bend(out: Path, figdir: Path, case) -> list[Path]:
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_title(f"t = {t:.2f} s: fluid from above, coloured by speed", fontsize=9)
-        fig.tight_layout()
-        made.append(figdir / f"snapshot_t{tp:g}.png")
-        fig.savefig(made[-1], dpi=90)
-        plt.close(fig)
+        _save(fig, figdir / f"snapshot_t{tp:g}.png", made)
     # free-surface speed around the bend at the last profile time (Fig. 5)
     tp = times[-1] if times else frames[-1][0]
     t, path = min(frames, key=lambda f: abs(f[0] - tp))
@@ -149,10 +150,7 @@ def plot_bend(out: Path, figdir: Path, case) -> list[Path]:
     fig.colorbar(sc, ax=ax, label="|V| [m/s]")
     ax.set_aspect("equal")
     ax.set_title(f"free-surface speed around the bend, t = {t:.2f} s", fontsize=9)
-    fig.tight_layout()
-    made.append(figdir / f"surface_velocity_t{tp:g}.png")
-    fig.savefig(made[-1], dpi=90)
-    plt.close(fig)
+    _save(fig, figdir / f"surface_velocity_t{tp:g}.png", made)
     return made
 
 
@@ -220,10 +218,7 @@ def plot_snapshots(out: Path, figdir: Path, case) -> list[Path]:
         ax.set_ylabel("y [m]")
         view = "from the side" if case.dim == 2 else f"from above; solids cut at z = {z_cut:.3g} m" if z_cut is not None else "from above"
         ax.set_title(f"{case.case['name']}, t = {t:.3f} s: fluid coloured by speed, {view}", fontsize=9)
-        fig.tight_layout()
-        made.append(figdir / f"snapshot_t{t:g}.png")
-        fig.savefig(made[-1], dpi=90)
-        plt.close(fig)
+        _save(fig, figdir / f"snapshot_t{t:g}.png", made)
     return made
 
 
