@@ -64,7 +64,8 @@ def test_box_tank_given_as_a_mesh_differs_only_beyond_its_outer_edges(tmp_path, 
     """The tank's walls from its mesh: the same fluid, the same particles on and next to its
     faces; beyond its outer edges and corners (outside along two or three axes) the layers follow
     the Euclidean distance to the surface, where the box's dilation fills a square corner: there
-    some wall particles become dummies and some dummies go (2D: 2 and 10 of 362; 3D: 234 and 1,230)."""
+    some wall particles become dummies and some dummies go (2D: 2 and 10 of 318 wall and dummy
+    particles; 3D: 234 and 1,230 of 14,928)."""
     _box_mesh(tmp_path / "tank.stl", [0.0] * dim, [1.0, 0.5, 0.4][:dim], dim)
     pa, _ = build_particles(_case(tmp_path, dim))
     pb, _ = build_particles(_case(tmp_path, dim, tank={"mesh": "tank.stl"}))
