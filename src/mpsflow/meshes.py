@@ -34,7 +34,6 @@ class Mesh:
     faces: np.ndarray
     key: str  # the case key that names it, e.g. "solid[0].mesh"
     source: Path  # the file it was read from
-    closed_by_us: bool = False  # an open top was closed (a tank with open_top)
 
     @property
     def bounds(self) -> np.ndarray:
@@ -44,10 +43,6 @@ class Mesh:
         import trimesh
 
         return trimesh.Trimesh(self.vertices, self.faces, process=False)
-
-    @property
-    def volume(self) -> float:
-        return float(self.trimesh().volume)
 
 
 def rotation_matrix(degrees) -> np.ndarray:
@@ -102,14 +97,12 @@ def _load(entry: dict, section: str, case_path, open_top: bool = False) -> Mesh:
     v = v * scale @ rotation_matrix(entry.get("rotate", [0.0, 0.0, 0.0])).T + np.asarray(entry.get("translate", [0.0, 0.0, 0.0]))
     tm = trimesh.Trimesh(v, np.asarray(tm.faces, dtype=np.int64), process=True)  # merges duplicate STL vertices
     tm.remove_unreferenced_vertices()
-    closed_by_us = False
     if not tm.is_watertight and open_top:
         top = tm.vertices[:, 2].max()
         edges = tm.edges_sorted[trimesh.grouping.group_rows(tm.edges_sorted, require_count=1)]
         height = np.ptp(tm.vertices[:, 2])
         if np.all(np.abs(tm.vertices[edges.ravel(), 2] - top) <= 1e-6 * max(height, 1e-12)):
             trimesh.repair.fill_holes(tm)
-            closed_by_us = True
     if not tm.is_watertight:
         hint = ("it may be open only at its top (the rim, the highest z), with tank.open_top = true"
                 if section == "tank" else "close it (every edge shared by two triangles) in its CAD tool")
@@ -121,7 +114,7 @@ def _load(entry: dict, section: str, case_path, open_top: bool = False) -> Mesh:
     if tm.volume <= 1e-12 * max(np.ptp(tm.vertices, axis=0).max(), 1e-12) ** 3:
         raise CaseError(f"{where}: encloses no volume (zero volume after scale = {scale:g}); check the file and its scale")
     return Mesh(np.ascontiguousarray(tm.vertices, dtype=np.float64), np.ascontiguousarray(tm.faces, dtype=np.int64),
-                key=key, source=src, closed_by_us=closed_by_us)
+                key=key, source=src)
 
 
 def signed_distance(mesh: Mesh, points: np.ndarray, band: float | None = None) -> np.ndarray:

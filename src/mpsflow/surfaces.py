@@ -39,15 +39,11 @@ class Surfaces:
 
 
 def _box(lo, hi, dim: int, lid: bool):
-    lo3, hi3 = np.zeros(3), np.zeros(3)
-    lo3[:dim], hi3[:dim] = lo[:dim], hi[:dim]
-    if dim == 2:
-        lo3[2], hi3[2] = -1.0, 1.0  # an extrusion, cut at z = 0 below
-    corners = np.array([[lo3[0], lo3[1], lo3[2]], [hi3[0], lo3[1], lo3[2]], [hi3[0], hi3[1], lo3[2]], [lo3[0], hi3[1], lo3[2]],
-                        [lo3[0], lo3[1], hi3[2]], [hi3[0], lo3[1], hi3[2]], [hi3[0], hi3[1], hi3[2]], [lo3[0], hi3[1], hi3[2]]])
     if dim == 3:
-        faces = _BOX_FACES if lid else np.delete(_BOX_FACES, _TOP_FACES, axis=0)
-        return corners, faces
+        (x0, y0, z0), (x1, y1, z1) = lo, hi
+        corners = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
+                            [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], dtype=float)
+        return corners, (_BOX_FACES if lid else np.delete(_BOX_FACES, _TOP_FACES, axis=0))
     # 2D: the rectangle's sides in the x-y plane (y up); without the lid, no top side
     quad = np.array([[lo[0], lo[1], 0.0], [hi[0], lo[1], 0.0], [hi[0], hi[1], 0.0], [lo[0], hi[1], 0.0]])
     segs = [[0, 1], [1, 2], [3, 0]] + ([[2, 3]] if lid else [])
