@@ -126,6 +126,8 @@ def test_no_fluid_inside_a_solid_and_mesh_placement(tmp_path):
     assert s[fluid].min() >= 0.5 * l0 - 1e-9
     assert s[p.body == 1].max() < 0.5 * l0
     assert np.all(p.ptype[p.body == 1] != FLUID) and (p.body == 1).sum() > 0
+    ring = (p.body == 1) & (p.ptype == WALL) & (p.pos[2] > 0.04) & (p.pos[2] < 0.06)  # the row at z = 0.05 m
+    assert ring.sum() >= 12  # the pier's wall layer all round, above the floor (measured 16 a row)
     floor_under = (p.body == 0) & (np.hypot(p.pos[0] - 0.25, p.pos[1] - 0.25) < 0.06 - 3 * l0)
     assert not floor_under.any()  # the floor under the pier's core is too deep to be a layer
     block = [0.4, 0.5, 0.3]
