@@ -33,6 +33,9 @@ VARIANTS = {
     "hs+ecs+hl+gc": ['method.divergence="hs"', 'method.source="ecs"', 'method.laplacian="hl"',
                      'method.pressure_gradient="corrected"'],
     "shifted": ['method.scheme="shifted"'],
+    "difference+ds": ['method.pressure_gradient="difference"', 'method.dynamic_stabilisation=true'],
+    "memory0.8": ['method.repulsion_memory=0.8'],
+    "filtered": ['method.scheme="filtered"'],
 }
 
 PROBE = """

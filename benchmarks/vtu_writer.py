@@ -1,4 +1,4 @@
-"""Particle files: the compressed VTU writer (meshio, zlib) against the hand-written one it replaced.
+"""Particle files: the compressed VTU writer (meshio, zlib at output.ZLIB_LEVEL) against the hand-written one it replaced.
 
     python benchmarks/vtu_writer.py [--steps 200] [--repeat 3] [--base bf897f6]
                                     [--json benchmarks/results/vtu_writer.json]
@@ -16,6 +16,7 @@ import argparse
 import json
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -44,7 +45,7 @@ def main() -> None:
     ap.add_argument("--json", default=str(HERE / "results" / "vtu_writer.json"))
     a = ap.parse_args()
     from mpsflow.config import load_case
-    from mpsflow.output import write_particles_vtu
+    from mpsflow.output import ZLIB_LEVEL, write_particles_vtu
     from mpsflow.run import git_commit, machine_info, make_simulation
 
     case = load_case(ROOT / "cases" / "dambreak_3d.toml")
@@ -53,7 +54,8 @@ def main() -> None:
         sim.step()
     p = sim.fetch()
     vtu_bytes = old_writer(a.base)
-    res = {"hand-written (inline base64, uncompressed)": [], "meshio (binary, zlib)": []}
+    new = f"meshio (binary, zlib level {ZLIB_LEVEL})"
+    res = {"hand-written (inline base64, uncompressed)": [], new: []}
     size = {}
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(a.repeat):
@@ -64,8 +66,8 @@ def main() -> None:
             size["hand-written (inline base64, uncompressed)"] = (Path(tmp) / "old.vtu").stat().st_size
             t0 = time.perf_counter()
             write_particles_vtu(Path(tmp) / "new.vtu", p)
-            res["meshio (binary, zlib)"].append(time.perf_counter() - t0)
-            size["meshio (binary, zlib)"] = (Path(tmp) / "new.vtu").stat().st_size
+            res[new].append(time.perf_counter() - t0)
+            size[new] = (Path(tmp) / "new.vtu").stat().st_size
         check = None
         try:
             from vtk import vtkXMLUnstructuredGridReader
@@ -81,7 +83,7 @@ def main() -> None:
         except ImportError:
             pass
     doc = {"benchmark": "vtu_writer", "date": time.strftime("%Y-%m-%d"), "commit": git_commit(),
-           "command": "python benchmarks/vtu_writer.py", "case": "cases/dambreak_3d.toml", "steps": a.steps,
+           "command": "python benchmarks/vtu_writer.py " + " ".join(sys.argv[1:]), "case": "cases/dambreak_3d.toml", "steps": a.steps,
            "particles": int(p.n), "base": a.base, "machine": machine_info(), "vtk_reader_matches": check,
            "results": [{"writer": k, "bytes": size[k], "mb": size[k] / 1e6, "seconds": v, "median_s": statistics.median(v)}
                        for k, v in res.items()]}

@@ -97,6 +97,8 @@ def test_probes_on_still_water(cases_dir, tmp_path):
     summary_before = (out / "summary.json").read_bytes()
     assert main(["plot", str(out)]) == 0
     assert (out / "summary.json").read_bytes() == summary_before  # plot leaves the run's files alone
+    assert (out / "geometry" / "solids.vtu").is_file()  # the channel's walls, part 1 of the time series
+    assert 'part="1" file="geometry/solids.vtu"' in (out / "particles.pvd").read_text()
     for name in ("probes.png", "probe_maxima.csv", "centreline_profiles.png", "snapshot_t0.3.png",
                  "surface_velocity_t0.3.png", "surface_velocity_t0.3.csv"):
         f = out / "figures" / name
@@ -209,3 +211,38 @@ def test_open_outlet_has_no_end_wall_and_no_probes_on_it(cases_dir):
         else:
             assert across_end.sum() == 0
             assert not any(n.startswith("C") for n in names) and {"A1", "B5"} <= set(names)
+
+
+@pytest.mark.parametrize("sets", [(), ('bend.outlet="open"',), ('bend.turn="right"', 'bend.outlet="open"', 'level_gauge=[]')])
+def test_bend_surface_for_paraview_lies_on_its_walls(cases_dir, sets):
+    """The bend's solids surface (RUN/geometry/solids.vtu; issue 17 item 4): the union of its open
+    boxes without lids. Every wall particle lies within a lattice cell's diagonal (sqrt(3) l0: a
+    wall particle is a point beside an open one) of it, and every point of it within that of a wall
+    particle; no face looks up; with an open outlet no face closes the end. (A surface with its
+    lids, or without a reach, fails: the middle of a lid or of a missing reach is metres from any
+    wall particle.)"""
+    import trimesh
+    from scipy.spatial import cKDTree
+
+    from mpsflow.meshes import Mesh, signed_distance
+    from mpsflow.particles import WALL
+    from mpsflow.surfaces import solid_surfaces
+
+    case = _bend(cases_dir, *sets)
+    l0 = case.l0
+    surf = solid_surfaces(case)
+    assert surf is not None and surf.kind == "triangle" and (surf.body == 0).all()
+    m = trimesh.Trimesh(surf.points, surf.cells, process=False)
+    assert (m.face_normals[:, 2] < 0.5).all()
+    p, _ = build_particles(case)
+    wall = p.pos[:, p.ptype == WALL].T
+    d = np.abs(signed_distance(Mesh(m.vertices, m.faces, "bend", None), wall))
+    assert d.max() <= np.sqrt(3) * l0 + 1e-9
+    pts, _ = trimesh.sample.sample_surface_even(m, 4000, seed=1)
+    gap = cKDTree(wall).query(pts)[0]
+    assert gap.max() <= np.sqrt(3) * l0 + 1e-9
+    b = case.bend
+    lo, hi = bend_boxes(b)[-1]
+    y_far = hi[1] if b["turn"] == "left" else lo[1]  # the second reach's end (past it, for an open outlet)
+    across = np.abs(m.vertices[m.faces, 1] - y_far).max(axis=1) < 1e-9
+    assert across.any() == (b["outlet"] == "wall")

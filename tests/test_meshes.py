@@ -388,3 +388,34 @@ def test_particle_and_surface_files_read_with_vtk(tmp_path):
 
     segs = np.concatenate(solid_outlines(out))
     assert segs.shape[1:] == (2, 2) and np.isclose(segs[..., 0].max(), 0.65)  # the slope's far end
+    # the snapshots draw each frame's walls: at the last frame the gate's outline is 0.04 m up
+    ends_at = lambda k, y: int(np.isclose(np.concatenate(solid_outlines(out, frame=k))[..., 1], y).sum())  # noqa: E731
+    assert (ends_at(0, 0.26), ends_at(0, 0.30)) == (4, 0)  # the gate's lid and the tops of its sides
+    assert (ends_at(2, 0.26), ends_at(2, 0.30)) == (0, 4)
+
+
+def test_vtu_files_are_compressed_at_the_fast_zlib_level(tmp_path):
+    """meshio's VTU writer has no level argument; output.py gives its module a zlib that
+    compresses at output.ZLIB_LEVEL (1: about 2.7 times faster than zlib's default for about 1 %
+    more bytes, benchmarks/vtu_writer.py). If meshio stops compressing through that name this
+    fails, and the files would silently be written at the slow default."""
+    import zlib
+
+    from mpsflow import output
+
+    data = np.random.default_rng(0).standard_normal(20000).round(3)
+    seen = []
+    real = zlib.compress
+
+    def spy(block, level=-1):
+        seen.append(level)
+        return real(block, level)
+
+    zlib.compress = spy
+    try:
+        output.write_vtu(tmp_path / "f.vtu", np.zeros((len(data), 3)) + data[:, None],
+                         [("vertex", np.arange(len(data)).reshape(-1, 1))], point_data={"x": data})
+    finally:
+        zlib.compress = real
+    assert seen and set(seen) == {output.ZLIB_LEVEL}
+    np.testing.assert_array_equal(output.read_vtu(tmp_path / "f.vtu")["x"], data)

@@ -221,3 +221,125 @@ def test_lobovsky_cases_hold_a_gate_three_spacings_thick_across_the_tank(cases_d
     p = sim.fetch()
     lifted = p.pos[up, p.body == 1].min() - bottom
     assert lifted == pytest.approx(case.obstacle[0]["velocity"][up] * 3 * case.time["dt"], rel=1e-9)
+
+
+def _gate_as_mesh(tmp_path, motion=LIFT, box=((0.3, 0.0), (0.36, 0.36))):
+    """GATE_CASE with its gate given as a [[solid]] box mesh carrying ``motion``."""
+    import tomllib
+
+    import trimesh
+
+    (lo, hi) = box
+    trimesh.creation.box(bounds=[[*lo, -0.3], [*hi, 0.3]]).export(tmp_path / "gate.stl")
+    text = GATE_CASE.split("[[obstacle]]")[0] + '[[solid]]\nmesh = "gate.stl"\n' + motion
+    (tmp_path / "gate.toml").write_text(text)
+    return validate(tomllib.loads(text), path=str(tmp_path / "gate.toml"))
+
+
+def test_a_gate_given_as_a_moving_mesh_is_the_moving_obstacle(tmp_path):
+    """A [[solid]] mesh with a motion of its own (issue 17: mesh solids move): a box mesh whose
+    faces lie halfway between lattice points, lifted like GATE_CASE's obstacle, gives the obstacle's
+    particles (its own layers inside, the floor under it complete) and, over 60 steps of the
+    lift, bitwise the same run."""
+    a, b = _gate(), _gate_as_mesh(tmp_path)
+    pa, da = build_particles(a)
+    pb, db = build_particles(b)
+    for x, y in zip((pa.pos, pa.ptype, pa.body), (pb.pos, pb.ptype, pb.body)):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(da.solid, db.solid)
+    assert (pb.body == 1).sum() == 3 * 18
+    sa, sb = Simulation(a, pa, da), Simulation(b, pb, db)
+    for s in (sa, sb):
+        s.initialise_pressure()
+        for _ in range(60):
+            s.step()
+    ra, rb = sa.fetch(), sb.fetch()
+    for f in ("pos", "vel", "pressure", "id"):
+        np.testing.assert_array_equal(getattr(ra, f), getattr(rb, f))
+    gate = rb.body == 1
+    np.testing.assert_allclose(rb.pos[1, gate].min(), 0.01 + 2.0 * 0.06, atol=1e-12)  # lifted 2 m/s × 60 ms
+
+
+def test_a_moving_mesh_solid_keeps_the_walls_under_it_and_writes_its_table_into_the_run(tmp_path):
+    """A solid mesh resting on the floor slides along it from a motion table: the floor's wall
+    particles under it stay the tank's (body 0) and stay put; the solid's particles move by the
+    table's displacement; the table is copied into the run folder."""
+    (tmp_path / "slide.csv").write_text("t,dx,dy\n0,0,0\n0.02,0.04,0\n1,0.04,0\n")
+    _gate_as_mesh(tmp_path, 'motion = "table"\ntable = "slide.csv"\n', box=((0.5, 0.0), (0.6, 0.1)))
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "gate.toml"), "--out", str(out), "--steps", "30", "--no-progress",
+                 "--set", "time.output_interval=0.03"]) == 0
+    assert (out / "motion" / "solid0_slide.csv").is_file()
+    assert 'table = "motion/solid0_slide.csv"' in (out / "case.toml").read_text()
+    p0, _ = build_particles(_gate_as_mesh(tmp_path, 'motion = "table"\ntable = "slide.csv"\n', box=((0.5, 0.0), (0.6, 0.1))))
+    p = checkpoint.load(checkpoint.latest(out))[0] if checkpoint.latest(out) else None
+    d = read_vtu(sorted((out / "vtk").glob("*.vtu"))[-1])
+    o0, o = np.argsort(p0.id), np.argsort(d["id"])
+    moved = d["Points"][o].T - p0.pos[:, o0]
+    solid, tank = p0.body[o0] == 1, p0.body[o0] == 0
+    assert solid.sum() == 5 * 5  # its own 3 layers inside a 5 × 5 block: all of it
+    np.testing.assert_allclose(moved[0, solid], 0.04, atol=1e-12)
+    np.testing.assert_array_equal(moved[:, tank], 0.0)
+    under = tank & np.isclose(p0.pos[1, o0], -0.01) & (p0.pos[0, o0] > 0.5) & (p0.pos[0, o0] < 0.6)
+    assert under.sum() == 5
+    del p
+
+
+@pytest.mark.parametrize("motion,box,key", [
+    ('motion = "linear"\nvelocity = [2.0, 0.0]\n', ((0.5, 0.0), (0.6, 0.1)), "solid[0].motion"),  # into the end wall
+    ('motion = "linear"\nvelocity = [0.0, 1.0]\n', ((0.5, -0.04), (0.6, 0.1)), "solid[0].mesh"),  # starts in the floor
+    ('motion = "harmonic"\namplitude = 0.01\nperiod = 0.0\naxis = [1.0, 0.0]\n', ((0.5, 0.0), (0.6, 0.1)), "solid[0].period"),
+])
+def test_bad_moving_solid_is_one_line_naming_the_key_exit_2(tmp_path, capsys, motion, box, key):
+    try:
+        _gate_as_mesh(tmp_path, motion, box=box)
+    except Exception:
+        pass
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "gate.toml"), "--out", str(out), "--steps", "1", "--no-progress"]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith("error: ") and f"[{key}" in err[0] and "gate.toml" in err[0], err
+    assert not out.exists()
+
+
+def test_frames_written_in_the_background_are_the_run_thread_s_files(tmp_path):
+    """output.RunWriter(background=True), the run's default: a second thread writes each frame while
+    the run goes on. The gate case (moving walls: a surfaces file per frame) gives byte-identical
+    particle files, surfaces files and PVD either way; an error in the writing thread reaches the
+    run at the next frame or flush, and the PVD never names a frame that was not written."""
+    import filecmp
+
+    from mpsflow import output
+    from mpsflow.run import run_case
+
+    runs = {}
+    for bg in (False, True):
+        out = tmp_path / f"bg{int(bg)}"
+        run_case(_gate(), out, steps=60, threads=2, progress=False, log=lambda *x: None, background_frames=bg)
+        runs[bg] = out
+    files = sorted(str(p.relative_to(runs[False])) for p in runs[False].rglob("*.vtu")) + ["particles.pvd"]
+    assert len(files) > 10 and any(f.startswith("geometry/solids_") for f in files)
+    assert files[:-1] == sorted(str(p.relative_to(runs[True])) for p in runs[True].rglob("*.vtu"))
+    for f in files:
+        assert filecmp.cmp(runs[False] / f, runs[True] / f, shallow=False), f
+
+    case = _gate()
+    particles, _ = build_particles(case)
+    w = output.RunWriter(tmp_path / "failing", background=True)
+    w.write_particles(particles, 0.0)
+    w.flush()
+    real = output.write_frame_vtu
+
+    def full_disk(path, frame):
+        raise OSError(28, "No space left on device")
+
+    output.write_frame_vtu = full_disk
+    try:
+        w.write_particles(particles, 0.1)
+        with pytest.raises(OSError, match="No space left"):
+            w.flush()
+    finally:
+        output.write_frame_vtu = real
+        w.close()
+    assert [f for _, f in w.frames] == ["vtk/particles_00000.vtu"]
+    assert "particles_00001" not in (tmp_path / "failing" / "particles.pvd").read_text()

@@ -220,6 +220,18 @@ def _geometry_and_files() -> list[str]:
                 "| writer | MB per frame | seconds per frame (repeats) | median |", "|---|---|---|---|"]
         for r in vw["results"]:
             out.append(f"| {r['writer']} | {r['mb']:.1f} | {', '.join(f'{v:.2f}' for v in r['seconds'])} | **{r['median_s']:.2f}** |")
+    fw_path = RESULTS / "frame_writing.json"
+    if fw_path.exists():
+        fw = _load(fw_path)
+        out += ["", f"### What writing frames costs a run (`{fw['command']}`)", "",
+                f"{_provenance(fw)}. `{fw['case']}`, {fw['steps']} steps on {fw['threads']} threads, a frame every "
+                f"{fw['every']} steps against only the first and last, {fw['repeat']} repeats interleaved; the files of "
+                f"the two writing modes are byte-identical: {fw['files_identical']}.", "",
+                "| frames written | frames | wall time per run [s] (repeats) | median | per extra frame [s] |",
+                "|---|---|---|---|---|"]
+        for name, m in fw["modes"].items():
+            per = "" if m["per_extra_frame_s"] is None else f"**{m['per_extra_frame_s']:.2f}**"
+            out.append(f"| {name} | {m['frames']} | {', '.join(f'{v:.1f}' for v in m['wall_s'])} | {m['median_s']:.1f} | {per} |")
     return out
 
 

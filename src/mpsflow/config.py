@@ -192,7 +192,8 @@ TABLE_SCHEMA: dict[str, dict[str, Key]] = {
         **_mesh_keys("instead of min / max: the surface of a region of fluid at rest (the lattice points inside it, minus solids)"),
     },
     "solid": {
-        **_mesh_keys("a fixed solid (its inside is solid): a pier, a slope, a baffle; it may reach into the tank's walls", required=True),
+        **_mesh_keys("a solid (its inside is solid): a pier, a slope, a baffle; a fixed one may reach into the tank's walls", required=True),
+        **_motion_keys("solid (a moving one must lie inside the tank's inside; its walls are its own layers, eq. 28)"),
     },
     "obstacle": {
         "min": Key("vec", REQUIRED, "lower corner of a solid box inside the tank [m]"),
@@ -584,7 +585,7 @@ def _check_motions(case: Case, lo, hi) -> None:
     from . import motion as mo
 
     d, p, dim, l0 = case.data, case.path, case.dim, case.l0
-    if not any(sec.get("motion", "none") != "none" for sec in [d["tank"]] + d["obstacle"]):
+    if not any(sec.get("motion", "none") != "none" for sec in [d["tank"]] + d["obstacle"] + d["solid"]):
         return
     bodies = mo.WallMotions(case)
     t_end, dt, up = d["time"]["end_time"], d["time"]["dt"], dim - 1
@@ -592,30 +593,35 @@ def _check_motions(case: Case, lo, hi) -> None:
     times = {k: (None if m is None else m.samples(t_end)) for k, m in enumerate(bodies.motions)}
     samples = {k: (None if v is None else v[1]) for k, v in times.items()}
     tank = samples[0]
-    for j, ob in enumerate(d["obstacle"]):
-        if ob["motion"] == "none":
-            continue
-        key = f"obstacle[{j}]"
-        rel = samples[j + 1] if tank is None else (
-            np.stack([bodies.motions[j + 1].displacement(t) - bodies.motions[0].displacement(t) for t in
-                      np.union1d(times[0][0], times[j + 1][0])], axis=1))
+    n_ob = len(d["obstacle"])
+    # (key, what, its lower and upper corner at t = 0, body): the obstacles and solids that move on their own
+    own = [(f"obstacle[{j}]", "obstacle", np.array(ob["min"], float), np.array(ob["max"], float), j + 1)
+           for j, ob in enumerate(d["obstacle"]) if ob["motion"] != "none"]
+    own += [(f"solid[{k}]", "solid", case.meshes[f"solid[{k}]"].bounds[0][:dim], case.meshes[f"solid[{k}]"].bounds[1][:dim],
+             n_ob + 1 + k) for k, sol in enumerate(d["solid"]) if sol.get("motion", "none") != "none"]
+    for key, what, bmin, bmax, b in own:
+        rel = samples[b] if tank is None else (
+            np.stack([bodies.motions[b].displacement(t) - bodies.motions[0].displacement(t) for t in
+                      np.union1d(times[0][0], times[b][0])], axis=1))
+        start = f"{key}.min" if what == "obstacle" else f"{key}.mesh"
         for a in range(dim):
             top = hi[a] + (splash if a == up else 0.0)
-            if ob["min"][a] < lo[a] - 1e-9 * l0 or ob["max"][a] > hi[a] + 1e-9 * l0:
-                raise _err(p, f"{key}.min", "a moving obstacle must start inside the tank's inside "
-                           "(tank.inner_min..inner_max); move it inside")
-            if ob["min"][a] + rel[a].min() < lo[a] - 1e-9 * l0 or ob["max"][a] + rel[a].max() > top + 1e-9 * l0:
-                raise _err(p, f"{key}.motion", f"moves the obstacle through the tank's walls or out of the "
-                           f"domain along axis {a} before time.end_time ({ob['min'][a] + rel[a].min():.4g} .. "
-                           f"{ob['max'][a] + rel[a].max():.4g} m, allowed {lo[a]:.4g} .. {top:.4g} m); "
+            if bmin[a] < lo[a] - 1e-9 * l0 or bmax[a] > hi[a] + 1e-9 * l0:
+                raise _err(p, start, f"a moving {what} must start inside the tank's inside "
+                           f"(tank.inner_min..inner_max, here {bmin[a]:.4g} .. {bmax[a]:.4g} m along axis {a}); move it inside")
+            if bmin[a] + rel[a].min() < lo[a] - 1e-9 * l0 or bmax[a] + rel[a].max() > top + 1e-9 * l0:
+                raise _err(p, f"{key}.motion", f"moves the {what} through the tank's walls or out of the "
+                           f"domain along axis {a} before time.end_time ({bmin[a] + rel[a].min():.4g} .. "
+                           f"{bmax[a] + rel[a].max():.4g} m, allowed {lo[a]:.4g} .. {top:.4g} m); "
                            "reduce its travel or stop it earlier (stop_time)")
+    own_bodies = {b: key for key, _, _, _, b in own}
     for k, m in enumerate(bodies.motions):
         if times[k] is None:
             continue
         ts, s = times[k]
         speed = float((np.sqrt((np.diff(s, axis=1) ** 2).sum(axis=0)) / np.diff(ts)).max()) if ts.size > 1 else 0.0
-        key = "tank" if k == 0 else f"obstacle[{k - 1}]"
-        if speed * dt > d["method"]["courant_max"] * l0 * 1.0001 and (k == 0 or d["obstacle"][k - 1]["motion"] != "none"):
+        key = "tank" if k == 0 else own_bodies.get(k)
+        if speed * dt > d["method"]["courant_max"] * l0 * 1.0001 and key is not None:
             raise _err(p, "time.dt", f"{key} moves up to {speed * dt / l0:.3g} l0 per step, above method.courant_max "
                        f"= {d['method']['courant_max']:g}; use time.dt <= {d['method']['courant_max'] * l0 / speed:.3g} s")
 

@@ -15,7 +15,9 @@ distance d to the mesh surface, depth = ceil(d / l0 + 1/2) (docs/method.md eq. 2
 complete layers; for a box's faces this is the count the dilation gives), among the points the
 dilation reaches; a point in several solids takes its deepest count. The layers are centred on
 the surface (a point less than l0 / 2 outside it is in the first layer), so no fluid point lies
-closer than l0 / 2 to a solid. A ``[[fluid]]`` mesh fills its open inside points.
+closer than l0 / 2 to a solid. A ``[[fluid]]`` mesh fills its open inside points. A solid with a
+motion of its own (docs/method.md §6) is not cut out of the open space: it gets its own layers at
+the open points, and the fixed walls under and beside it stay complete.
 """
 
 from __future__ import annotations
@@ -190,7 +192,7 @@ def _close_packed_fluid(lat: Lattice, blocks, open_mask: np.ndarray, solid_parti
     return pts[:, ok]
 
 
-MESH_TOL = 1e-6  # in l0: a lattice point this close to a mesh surface counts as on it
+MESH_TOL = 1e-4  # in l0: a lattice point this close to a mesh surface counts as on it (STL stores float32: 6e-8 relative)
 
 
 def _mesh_distances(case: Case, lat: Lattice, layers: int):
@@ -204,20 +206,24 @@ def _mesh_distances(case: Case, lat: Lattice, layers: int):
     shape, l0 = lat.shape, lat.l0
     depth = np.zeros(shape, dtype=np.int8)
     if not case.meshes:
-        return depth, {}, {}
+        return depth, {}, {}, {}
     from .meshes import grid_signed_distance
 
     band = (layers + 1) * l0
     sdf = {name: grid_signed_distance(m, lat.origin, shape, l0, band) for name, m in case.meshes.items()}
-    solid = {}
+    solid, own = {}, {}
     for name, s in sdf.items():
         if name.startswith("fluid"):
             continue
         into = (s if name == "tank" else -s) + 0.5 * l0  # distance into the solid side, plus l0 / 2
         solid[name] = into > MESH_TOL * l0
-        count = np.ceil(np.where(solid[name], into, 0.0) / l0 - MESH_TOL)
-        depth = np.maximum(depth, np.where(solid[name], np.minimum(count, 127), 0).astype(np.int8))
-    return depth, solid, sdf
+        count = np.where(solid[name], np.minimum(np.ceil(np.where(solid[name], into, 0.0) / l0 - MESH_TOL), 127),
+                         0).astype(np.int8)
+        if name.startswith("solid") and case.data["solid"][int(name[6:-1])].get("motion", "none") != "none":
+            own[name] = count  # a moving solid's own layers, not merged with the fixed walls'
+        else:
+            depth = np.maximum(depth, count)
+    return depth, solid, sdf, own
 
 
 def _mesh_fluid(case: Case, i: int, inside: np.ndarray, allowed: np.ndarray) -> np.ndarray:
@@ -263,7 +269,7 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
     open_mask = np.zeros(shape, dtype=bool)
     for blo, bhi in boxes:
         open_mask |= _inside(lat, blo[:dim], bhi[:dim])
-    mesh_depth, mesh_solid, sdf = _mesh_distances(case, lat, layers)
+    mesh_depth, mesh_solid, sdf, moving_depth = _mesh_distances(case, lat, layers)
     if "tank" in mesh_solid:
         open_mask |= ~mesh_solid["tank"]
     # the solid each point belongs to (docs/method.md §6): 0 the tank, k + 1 obstacle k. A fixed
@@ -281,12 +287,18 @@ def _build(case: Case, boxes, lo, hi, anchor, splash: float, open_end=None) -> t
             moving[box] = own[box]
     for k in range(len(case.data["solid"])):
         inside = mesh_solid[f"solid[{k}]"]
-        open_mask &= ~inside
-        body[inside] = len(case.obstacle) + 1 + k
+        if f"solid[{k}]" not in moving_depth:  # a fixed solid is cut out of the open space
+            open_mask &= ~inside
+            body[inside] = len(case.obstacle) + 1 + k
     depth = classify_solid(open_mask, wl, dl)
     reached = depth >= 1
     depth[reached] = np.maximum(depth[reached], mesh_depth[reached])
     depth[moving > 0] = moving[moving > 0]
+    for name, own in moving_depth.items():  # a moving solid: its own layers (eq. 28) at the open points (the
+        # fixed walls under and beside it stay complete for when it has moved away)
+        mine = (own >= 1) & (depth == 0) & open_mask
+        depth[mine] = own[mine]
+        body[mine] = len(case.obstacle) + 1 + int(name[6:-1])
     open_fluid = open_mask & ~(body > 0)  # no fluid inside an obstacle's box, moving or not
     fluid = np.zeros_like(open_mask)
     blocks = [b for b in case.fluid if b["mesh"] is None]

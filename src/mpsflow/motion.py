@@ -1,12 +1,12 @@
 """Prescribed wall motion (docs/method.md §6, eqs. 21–24): solids that translate with a given
 displacement d(t) — a gate lifted out of the water, a sloshing tank, a piston wave maker.
 
-A solid ("body") is the tank (body 0), an ``[[obstacle]]`` (body k + 1 for obstacle k) or a ``[[solid]]`` mesh (after the obstacles; it moves with the tank). Each
-particle carries its body (``ParticleSet.body``; fluid: -1). A body moves by a translation d(t)
+A solid ("body") is the tank (body 0), an ``[[obstacle]]`` (body k + 1 for obstacle k) or a
+``[[solid]]`` mesh (after the obstacles). Each particle carries its body (``ParticleSet.body``; fluid: -1). A body moves by a translation d(t)
 with d(0) = 0 (the case's geometry is the position at t = 0): ``linear`` (a constant velocity
 between a start and a stop time), ``harmonic`` (A axis (sin(2π t / T + φ) − sin φ)) or ``table``
-(time → displacement from a CSV file, interpolated linearly, held beyond its ends). An obstacle
-without a motion of its own moves with the tank. Over a step t^n → t^{n+1} every wall and dummy
+(time → displacement from a CSV file, interpolated linearly, held beyond its ends). An obstacle or
+solid without a motion of its own moves with the tank. Over a step t^n → t^{n+1} every wall and dummy
 particle of a body moves by d(t^{n+1}) − d(t^n) and carries the step's mean velocity
 (d(t^{n+1}) − d(t^n)) / Δt, which enters viscosity, the PPE's divergence and collisions like any
 neighbour's velocity.
@@ -121,7 +121,7 @@ def read_table(path, key: str, file: Path, dim: int) -> tuple[np.ndarray, np.nda
 
 
 def from_section(section: dict, key: str, path, dim: int) -> Motion | None:
-    """The motion a ``[tank]`` or ``[[obstacle]]`` table describes (None for ``motion = "none"``);
+    """The motion a ``[tank]``, ``[[obstacle]]`` or ``[[solid]]`` table describes (None for ``motion = "none"``);
     :class:`CaseError` naming the key for an incomplete or impossible one."""
     kind = section.get("motion", "none")
     if kind == "none":
@@ -172,19 +172,21 @@ def table_files(data: dict) -> list[tuple[str, int | None]]:
     if data["tank"].get("enabled") and data["tank"].get("motion") == "table":
         out.append(("tank", None))
     out += [("obstacle", j) for j, ob in enumerate(data["obstacle"]) if ob.get("motion") == "table"]
+    out += [("solid", k) for k, sol in enumerate(data.get("solid", [])) if sol.get("motion") == "table"]
     return out
 
 
 class WallMotions:
-    """The motions of a case's bodies: body 0 the tank, body k + 1 obstacle k (its own motion, or
-    the tank's when it has none), then the [[solid]] meshes (with the tank)."""
+    """The motions of a case's bodies: body 0 the tank, body k + 1 obstacle k, then the [[solid]]
+    meshes; each its own motion, or the tank's when it has none."""
 
     def __init__(self, case):
         dim, path = case.dim, case.path
         tank = from_section(case.tank, "tank", path, dim) if case.tank.get("enabled") else None
         self.motions = [tank] + [from_section(ob, f"obstacle[{j}]", path, dim) or tank
                                  for j, ob in enumerate(case.obstacle)]
-        self.motions += [tank] * len(case.data.get("solid", []))
+        self.motions += [from_section(sol, f"solid[{k}]", path, dim) or tank
+                         for k, sol in enumerate(case.data.get("solid", []))]
         self.moving = any(m is not None for m in self.motions)
         self.dt = case.time["dt"]
 

@@ -2,14 +2,15 @@
 
 Every file is written to a temporary name in its folder and renamed into place, so a reader (or
 a crash) never sees a partial file. VTU files are written by meshio as compressed binary
-(zlib), which ParaView and VTK's own reader read; meshio is imported only when a file is
-written or read.
+(zlib, at level ZLIB_LEVEL), which ParaView and VTK's own reader read; meshio is imported only
+when a file is written or read.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -29,10 +30,37 @@ def atomic_write(path: Path, data: bytes | str) -> None:
     os.replace(tmp, path)
 
 
-def write_vtu(path: Path, points, cells: list, point_data: dict | None = None, cell_data: dict | None = None) -> None:
-    """A VTK UnstructuredGrid file through meshio, binary and zlib-compressed, written to a
-    temporary name and renamed into place. ``cells``: meshio's [(type, connectivity)] blocks."""
+#: zlib's level for the VTU files. meshio's writer has no level argument and compresses at zlib's
+#: default (6); level 1 writes a frame about 2.7 times faster for about 1 % more bytes
+#: (benchmarks/vtu_writer.py). Any level is read by the same zlib inflate.
+ZLIB_LEVEL = 1
+
+
+class _Zlib:
+    """zlib with compress at ZLIB_LEVEL, for meshio's VTU module (the one name it compresses with)."""
+
+    def __getattr__(self, name):
+        return getattr(zlib, name)
+
+    @staticmethod
+    def compress(data, level=None):
+        return zlib.compress(data, ZLIB_LEVEL if level is None else level)
+
+
+def _meshio():
+    """meshio, its VTU writer compressing at ZLIB_LEVEL (where its module has the name it uses)."""
     import meshio
+
+    vtu = getattr(getattr(meshio, "vtu", None), "_vtu", None)
+    if vtu is not None and getattr(vtu, "zlib", None) is zlib:
+        vtu.zlib = _Zlib()
+    return meshio
+
+
+def write_vtu(path: Path, points, cells: list, point_data: dict | None = None, cell_data: dict | None = None) -> None:
+    """A VTK UnstructuredGrid file through meshio, binary and zlib-compressed (level ZLIB_LEVEL),
+    written to a temporary name and renamed into place. ``cells``: meshio's [(type, connectivity)] blocks."""
+    meshio = _meshio()
 
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
@@ -47,21 +75,31 @@ def write_vtu(path: Path, points, cells: list, point_data: dict | None = None, c
     os.replace(tmp, path)
 
 
-def write_particles_vtu(path: Path, p: ParticleSet) -> None:
-    """The particles as VTK vertex cells with the point arrays ``id``, ``velocity``, ``pressure``,
-    ``number_density``, ``type``, ``free_surface``, ``body`` (the solid a wall or dummy particle
-    belongs to: 0 the tank, then the obstacles and the solids; fluid -1)."""
-    n = p.n
+def particle_frame(p: ParticleSet) -> tuple[np.ndarray, dict]:
+    """A copy of what a particle file holds (points (n, 3) and the point arrays), so the run can
+    go on while it is written."""
     data = {
         "id": p.id.astype(np.int64),
-        "velocity": np.ascontiguousarray(p.vel.T, dtype=np.float32),
+        "velocity": np.array(p.vel.T, dtype=np.float32, order="C"),
         "pressure": p.pressure.astype(np.float32),
         "number_density": p.number_density.astype(np.float32),
         "type": p.ptype.astype(np.uint8),
         "free_surface": p.free_surface.astype(np.uint8),
         "body": p.body.astype(np.int32),
     }
-    write_vtu(path, p.pos.T, [("vertex", np.arange(n, dtype=np.int64).reshape(-1, 1))], point_data=data)
+    return np.array(p.pos.T, dtype=np.float64, order="C"), data
+
+
+def write_frame_vtu(path: Path, frame: tuple[np.ndarray, dict]) -> None:
+    points, data = frame
+    write_vtu(path, points, [("vertex", np.arange(len(points), dtype=np.int64).reshape(-1, 1))], point_data=data)
+
+
+def write_particles_vtu(path: Path, p: ParticleSet) -> None:
+    """The particles as VTK vertex cells with the point arrays ``id``, ``velocity``, ``pressure``,
+    ``number_density``, ``type``, ``free_surface``, ``body`` (the solid a wall or dummy particle
+    belongs to: 0 the tank, then the obstacles and the solids; fluid -1)."""
+    write_frame_vtu(path, particle_frame(p))
 
 
 def read_vtu(path) -> dict:
@@ -77,23 +115,64 @@ def read_vtu(path) -> dict:
 class RunWriter:
     """Writes a run's folder: ``particles.pvd`` + ``vtk/*.vtu``, ``probes.csv``, ``summary.json``,
     and the solids' surfaces (``geometry/solids.vtu``, one file per frame when walls move; part 1
-    of every time step in the PVD, so ParaView shows the water and the walls together)."""
+    of every time step in the PVD, so ParaView shows the water and the walls together).
 
-    def __init__(self, out: Path, surfaces=None, motions=None):
+    With ``background`` a frame is copied and written by a second thread while the run goes on
+    (zlib, most of the writing time, releases the GIL); at most one frame is in flight, and
+    :meth:`flush` (before a checkpoint, at the end) waits for it and raises what it raised. The
+    PVD names a frame only once its file is complete."""
+
+    def __init__(self, out: Path, surfaces=None, motions=None, background: bool = False):
         self.out = Path(out)
+        self._pool = None
+        if background:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mpsflow-frames")
+        self._pending = None
         (self.out / "vtk").mkdir(parents=True, exist_ok=True)
         self.frames: list[tuple[float, str]] = []
         self.probe_rows: list[list[float]] = []
         self.probe_names: list[str] = []
-        self.surfaces = surfaces  # surfaces.Surfaces or None
+        self._surfaces = surfaces  # surfaces.Surfaces, None, or a callable that makes them when a frame is written
         self.motions = motions if motions is not None and motions.moving else None  # motion.WallMotions
+
+    @property
+    def surfaces(self):
+        """The solids' surfaces (made on first use: the mesh libraries load only when a frame is written)."""
+        if callable(self._surfaces):
+            self._surfaces = self._surfaces()
+        return self._surfaces
 
     def geometry_file(self, frame: int) -> str:
         return "geometry/solids.vtu" if self.motions is None else f"geometry/solids_{frame:05d}.vtu"
 
     def write_particles(self, p: ParticleSet, t: float) -> None:
+        frame = particle_frame(p)
+        self.flush()
+        if self._pool is None:
+            self._write(frame, t)
+        else:
+            self.surfaces  # made here, not in the writing thread
+            self._pending = self._pool.submit(self._write, frame, t)
+
+    def flush(self) -> None:
+        """Wait for the frame being written (re-raising its error)."""
+        if self._pending is not None:
+            job, self._pending = self._pending, None
+            job.result()
+
+    def close(self) -> None:
+        try:
+            self.flush()
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
+                self._pool = None
+
+    def _write(self, frame, t: float) -> None:
         name = f"vtk/particles_{len(self.frames):05d}.vtu"
-        write_particles_vtu(self.out / name, p)
+        write_frame_vtu(self.out / name, frame)
         if self.surfaces is not None:
             from . import surfaces
 

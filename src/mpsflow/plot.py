@@ -162,12 +162,13 @@ def plot_bend(out: Path, figdir: Path, case) -> list[Path]:
     return made
 
 
-def solid_outlines(out: Path, z_cut: float | None = None) -> list[np.ndarray]:
+def solid_outlines(out: Path, z_cut: float | None = None, frame: int = 0) -> list[np.ndarray]:
     """Line segments (K, 2, 2) in the view plane of the solids' surfaces a run wrote (its
-    ``geometry/solids*.vtu`` at t = 0: 2D segments as written, 3D triangles cut at ``z_cut``)."""
+    ``geometry/solids.vtu``, or with moving walls ``solids_<frame>.vtu``, the walls at that output
+    frame: 2D segments as written, 3D triangles cut at ``z_cut``)."""
     geo = out / "geometry" / "solids.vtu"
     if not geo.exists():
-        geo = out / "geometry" / "solids_00000.vtu"
+        geo = out / "geometry" / f"solids_{frame:05d}.vtu"
     if not geo.exists():
         return []
     import meshio
@@ -204,10 +205,10 @@ def plot_snapshots(out: Path, figdir: Path, case) -> list[Path]:
     if case.dim == 3:
         z = d0["Points"][fl0, 2]
         z_cut = 0.5 * (z.min() + z.max()) if z.size else None
-    outlines = solid_outlines(out, z_cut)
     made = []
     vmax = None
     for t, path in picks:
+        outlines = solid_outlines(out, z_cut, frames.index((t, path)))  # moving walls where they are at t
         d = read_vtu(path)
         fl = d["type"] == 0
         speed = np.sqrt((d["velocity"][fl] ** 2).sum(axis=1))

@@ -167,11 +167,14 @@ def resumed_device(out: Path, meta: dict, device: str | None, precision: str | N
 
 def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: float | None = None,
              device: str | None = None, precision: str | None = None, threads: int | None = None,
-             progress: bool = True, overwrite: bool = False, resume: bool = False, log=print) -> dict:
+             progress: bool = True, overwrite: bool = False, resume: bool = False, log=print,
+             background_frames: bool = True) -> dict:
     """Simulate ``case`` (or resume the run in ``out``) and write its outputs. Returns the summary.
 
     ``steps`` / ``end_time`` limit the run, counted from t = 0 of the run (also when resuming).
     ``device`` / ``precision``: default cpu / float64; a resumed run keeps its own.
+    ``background_frames``: particle files are written by a second thread while the run goes on
+    (:class:`output.RunWriter`); the files are the same either way.
     """
     import numba
 
@@ -217,9 +220,11 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
     log(f"device: {backend.name} ({summary['device_name']}), precision {precision}, threads {summary['threads']}")
     log(f"{case.case['name']}: {counts['fluid']:,} fluid, {counts['wall']:,} wall, {counts['dummy']:,} dummy, "
         f"{counts['total']:,} total particles (l0 = {case.l0:g} m)")
-    writer = RunWriter(out, surfaces=solid_surfaces(case), motions=WallMotions(case))
+    writer = RunWriter(out, surfaces=lambda: solid_surfaces(case), motions=WallMotions(case),
+                       background=background_frames)
     if steps == 0 and not resume:
         writer.write_summary(summary)
+        writer.close()
         return summary
 
     if restored is None:
@@ -258,6 +263,7 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
     off_schedule = False  # the last frame was written only because the run stopped there
 
     def save_checkpoint():
+        writer.flush()  # the frames the checkpoint lists are on disk
         host = sim.fetch()
         list_meta, pos_build = sim.list_state()
         book = {"frames": writer.frames, "probe_rows": writer.probe_rows, "probe_names": writer.probe_names,
@@ -340,6 +346,7 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
         if bar is not None:
             bar.close()
         logf.close()
+        writer.close()
     t_end_wall = time.perf_counter()
     done = sim.step_count - first_step
     n_tot = counts["total"]

@@ -4,7 +4,9 @@ Each solid's surface at t = 0: the tank (a box without its lid when the top is o
 mesh without the faces at its rim), the ``[[obstacle]]`` boxes and the ``[[solid]]`` meshes. In
 3D they are triangles; a 2D case gets their section by the plane z = 0, as line segments. Each
 cell carries ``body``, the number of the solid (as the particles' ``body`` array), so moving
-solids can be placed at a frame's time. The bend's channel is not written (its boxes overlap).
+solids can be placed at a frame's time. The bend's channel is its open boxes' union (reservoir,
+first reach with the bend square, second reach: manifold3d's boolean union through trimesh), with
+its lids (the faces looking up) and an open outlet's end left out.
 """
 
 from __future__ import annotations
@@ -64,13 +66,37 @@ def _mesh(m, dim: int, drop_rim: bool):
     return m.vertices, faces
 
 
+def _bend(bend: dict):
+    """The bend's inside as one surface without lids (and without the end of an open outlet)."""
+    import trimesh
+
+    from .geometry import bend_boxes
+
+    boxes = bend_boxes(bend)
+    m = trimesh.boolean.union([trimesh.creation.box(bounds=[lo, hi]) for lo, hi in boxes], engine="manifold")
+    # manifold computes in float32: put every vertex back on the boxes' own coordinates
+    v = np.array(m.vertices, dtype=float)
+    for a in range(3):
+        grid = np.unique(np.concatenate([[lo[a], hi[a]] for lo, hi in boxes]))
+        k = np.clip(np.searchsorted(grid, v[:, a]), 1, len(grid) - 1)
+        near = np.where(np.abs(grid[k - 1] - v[:, a]) <= np.abs(grid[k] - v[:, a]), grid[k - 1], grid[k])
+        v[:, a] = np.where(np.abs(near - v[:, a]) <= 1e-5 * max(1.0, float(np.abs(grid).max())), near, v[:, a])
+    faces = np.asarray(m.faces)
+    keep = m.face_normals[:, 2] < 0.5  # a lid looks up (the inside's outward normal is +z)
+    if bend["outlet"] == "open":  # the second reach's end: the face across the outlet
+        lo, hi = boxes[-1]
+        y_end = hi[1] if bend["turn"] == "left" else lo[1]
+        keep &= ~(np.abs(v[faces, 1] - y_end).max(axis=1) <= 1e-9)
+    return v, faces[keep]
+
+
 def solid_surfaces(case) -> Surfaces | None:
-    """The surfaces of the case's solids (None for the bend case, or when there are none)."""
-    if case.bend.get("enabled"):
-        return None
+    """The surfaces of the case's solids (None when there are none)."""
     dim = case.dim
     parts = []
-    if "tank" in case.meshes:
+    if case.bend.get("enabled"):
+        parts.append((0, *_bend(case.bend)))
+    elif "tank" in case.meshes:
         parts.append((0, *_mesh(case.meshes["tank"], dim, drop_rim=case.tank["open_top"])))
     else:
         parts.append((0, *_box(np.array(case.tank["inner_min"]), np.array(case.tank["inner_max"]), dim,
