@@ -133,6 +133,25 @@ def test_validate_quick_part_writes_a_report_from_its_runs(tmp_path, monkeypatch
             assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
             assert f"src='{f}'" in page
     assert f"{prof['value']:.4g}" in page
+    # --compare: this report beside a copy that says it ran another scheme and lacks a check
+    other = tmp_path / "other"
+    other.mkdir()
+    rep2 = json.loads(json.dumps(rep))
+    rep2["scheme"] = "filtered"
+    rep2["checks"] = [c for c in rep2["checks"] if c["name"] == "ritter"]
+    next(m for m in rep2["checks"][0]["metrics"] if m["name"] == prof["name"])["value"] = 0.0123
+    (other / "report.json").write_text(json.dumps(rep2))
+    side = tmp_path / "side"
+    assert main(["validate", "--compare", str(out), str(other), "--out", str(side)]) == 0
+    page = (side / "README.md").read_text()
+    row = next(ln for ln in page.splitlines() if ln.startswith(f"| {prof['name']} |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[2].startswith(f"{prof['value']:.4g}") and cells[3].startswith("0.0123")
+    hrow = next(ln for ln in page.splitlines() if ln.startswith("| largest fluid displacement |"))
+    assert hrow.rstrip().endswith("| — |")  # the check the second report lacks
+    assert "paper (quick" in page and "filtered (quick" in page
+    assert main(["validate", "--compare", str(out), str(tmp_path), "--out", str(tmp_path / "bad")]) == 2
+    assert not (tmp_path / "bad").exists()
 
 
 @pytest.mark.slow

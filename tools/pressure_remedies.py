@@ -4,7 +4,8 @@
     python tools/pressure_remedies.py [--jobs 2] [--only lobovsky,still] [--variants paper,hl]
 
 Tasks: lobovsky (H = 0.3 m, H/60: noise, peaks, front), front_h300_15 / front_h300_30 /
-front_h600_60 (the front at the lobovsky check's other spacings), dambreak_3d, still,
+front_h600_60 (the front at the lobovsky check's other spacings), noise_h300_30 / noise_h300_90
+(lobovsky's noise at H/30 and H/90), dambreak_3d, still,
 still_square, stability_a60 / stability_a90 (the 2D dam break to T = 8 with dt ∝ l0).
 
 Each (task, variant) run is stored in runs/pressure_remedies/ (a finished one is reused; delete
@@ -68,9 +69,10 @@ T_STAR_END = 7.0
 FRONT_T_STAR_END = 4.0  # the fronts' tasks: past the end wall at both depths (t* ≈ 2.4 at 0.3 m)
 
 
-def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVISIONS) -> dict:
-    """Lobovský's dam break at H = depth_mm, l0 = H/divisions, to t* = T_STAR_END; the sensors'
-    peaks against the 100-run band and their noise for H = 0.3 m, the front for both depths."""
+def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVISIONS, sensors: bool | None = None) -> dict:
+    """Lobovský's dam break at H = depth_mm, l0 = H/divisions; with ``sensors`` (default: H = 0.3 m
+    at H/60) to t* = T_STAR_END, the sensors' peaks against the 100-run band and their noise, else
+    to FRONT_T_STAR_END for the front alone."""
     from mpsflow.config import load_case
     from mpsflow.run import check_stability, make_simulation
     from mpsflow.signals import pressure_noise
@@ -85,7 +87,8 @@ def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVIS
     case = load_case(path, spacing=l0, overrides=[f"obstacle.0.max=[{X_GATE + 3 * l0!r}, {top!r}]", *VARIANTS[variant]])
     sim = make_simulation(case, "cpu", "float64")
     out = {"l0": l0, "dt": case.time["dt"], "status": "done"}
-    sensors = (depth_mm, divisions) == (300, LOBOVSKY_DIVISIONS)
+    if sensors is None:
+        sensors = (depth_mm, divisions) == (300, LOBOVSKY_DIVISIONS)
     t_end = (T_STAR_END if sensors else FRONT_T_STAR_END) * math.sqrt(H / 9.81)
     try:
         T, X, TP, P = gate_dambreak_history(sim, H, X_GATE, t_end, check=lambda st: check_stability(sim, st))
@@ -95,7 +98,8 @@ def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVIS
     out["front_rms"] = front_error_from(T, X, tr, xr, FRONT_FROM)
     if not sensors:
         return out  # the fronts' task: no band to compare with at 0.6 m, the sensors at H/60
-    np.savez_compressed(RUNS / f"lobovsky_{variant.replace('+', '_')}.npz", T=T, X=X, TP=TP, **P)
+    tag = "" if divisions == LOBOVSKY_DIVISIONS else f"h{divisions}_"
+    np.savez_compressed(RUNS / f"lobovsky_{tag}{variant.replace('+', '_')}.npz", T=T, X=X, TP=TP, **P)
     t_arr = float(np.interp((END_WALL - X_GATE) / H - 0.5 * l0 / H, X, T))
     out["t_star_arrival"] = t_arr
     scale = math.sqrt(9.81 / H)
@@ -227,6 +231,8 @@ def _stability(variant: str, divisions: int) -> dict:
 TASKS = {"lobovsky": _lobovsky, "still": _still, "still_square": lambda v: _still(v, "still_square"),
          "front_h300_15": lambda v: _lobovsky(v, 300, 15), "front_h300_30": lambda v: _lobovsky(v, 300, 30),
          "front_h600_60": lambda v: _lobovsky(v, 600, 60),
+         "noise_h300_30": lambda v: _lobovsky(v, 300, 30, sensors=True),
+         "noise_h300_90": lambda v: _lobovsky(v, 300, 90, sensors=True),
          "dambreak_3d": _dambreak_3d, "stability_a60": lambda v: _stability(v, 60),
          "stability_a90": lambda v: _stability(v, 90)}
 
@@ -349,6 +355,28 @@ def write_doc(results: dict) -> None:
                 lines.append(f"| {v} | " + " | ".join(
                     "" if r is None else (_fmt(r.get("front_rms")) if r["status"] == "done" else "unstable")
                     for r in rs) + " |")
+        lines.append("")
+    noise = {n: results.get(k, {}) for n, k in ((30, "noise_h300_30"), (60, "lobovsky"), (90, "noise_h300_90"))}
+    if noise[30] or noise[90]:
+        lines += ["## Noise against the spacing: Lobovský H = 0.3 m, after the first impact", "",
+                  "The noise (36) from the end of the first impact to t* = 7 at the 30 mm and 80 mm sensors, "
+                  "l0 = H/30, H/60 (the table above) and H/90, dt ∝ l0. A noise that the spacing does not "
+                  "take out is the scheme's, not the resolution's.", "",
+                  "| variant | H/30: 30 / 80 mm | H/60: 30 / 80 mm | H/90: 30 / 80 mm |", "|---|---|---|---|"]
+        for v in VARIANTS:
+            rs = [noise[n].get(v) for n in (30, 60, 90)]
+            if rs[0] is None and rs[2] is None:
+                continue
+            cells = []
+            for r in rs:
+                if r is None:
+                    cells.append("")
+                elif r.get("status") != "done":
+                    cells.append(r["status"].split(": ")[0])
+                else:
+                    s_ = r["sensors"]
+                    cells.append(f"{_fmt(s_['P3_30mm'].get('noise_after_impact'))} / {_fmt(s_['P4_80mm'].get('noise_after_impact'))}")
+            lines.append(f"| {v} | " + " | ".join(cells) + " |")
         lines.append("")
     stab = {n: results.get(f"stability_a{n}", {}) for n in (60, 90)}
     if any(stab.values()):

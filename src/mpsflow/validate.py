@@ -35,6 +35,8 @@ def run_validate(args) -> int:
     from .cli import check_threads
     from .config import CaseError
 
+    if args.compare:
+        return run_compare(args)
     mode = "full" if args.full else "quick"
     try:
         check_threads(args.threads)
@@ -102,6 +104,36 @@ def run_validate(args) -> int:
     return 0 if rep["failed"] == 0 else 1
 
 
+def run_compare(args) -> int:
+    """``--compare DIR ...``: the reports in those folders side by side, ``OUT/README.md``; no check runs."""
+    from .run import RunError, prepare_out_dir
+    from .validation.report import comparison_markdown
+
+    reps = []
+    for d in args.compare:
+        f = Path(d) / "report.json"
+        try:
+            rep = json.loads(f.read_text())
+            rep["checks"], rep["passed"], rep["failed"]  # noqa: B018  (a report has these)
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            print(f"error: --compare: {f} is not a validation report ({e.__class__.__name__}); give folders that "
+                  "mpsflow validate wrote", file=sys.stderr)
+            return 2
+        reps.append(rep)
+    if len(reps) < 2:
+        print("error: --compare: give at least two report folders", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    try:
+        prepare_out_dir(out, args.overwrite, kind="validate")
+    except RunError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 3
+    atomic_write(out / "README.md", comparison_markdown(reps, [str(d) for d in args.compare]))
+    print(f"{len(reps)} reports side by side: {out / 'README.md'}")
+    return 0
+
+
 def add_arguments(ap) -> None:
     g = ap.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_true", help=f"the quick suite (default; {MODE_TIME['quick']})")
@@ -114,6 +146,9 @@ def add_arguments(ap) -> None:
     ap.add_argument("--precision", default="float64", choices=("float64", "float32"),
                     help="floating point precision (float32: CUDA only)")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing report folder")
+    ap.add_argument("--compare", nargs="+", metavar="DIR",
+                    help="write the reports in these folders (each from mpsflow validate) side by side into "
+                         "OUT/README.md, e.g. the same suite with two schemes; runs no check")
     ap.add_argument("--scheme", default="paper", choices=tuple(SCHEMES),
                     help="method.scheme of every case (docs/method.md §7; default paper, the seed's scheme); a "
                          "check's own method keys still win")
