@@ -194,8 +194,9 @@ def test_still_tank_with_a_slanted_wall_keeps_hydrostatic_pressure(tmp_path, cas
 
 
 @pytest.mark.xfail(strict=True, reason="issue 17 target missed: a few particles where the slope meets the "
-                   "end wall settle by up to 0.95 l0 in 1 s (the close-packed fill leaves gaps up to "
-                   "~1.3 l0 against a slanted wall); the target is 0.5 l0")
+                   "end wall settle by up to 0.95 l0 in 1 s (the close-packed fill leaves a hole in that "
+                   "corner: its neighbour has 0.68 n0 and is taken for free surface, docs/method.md §5); "
+                   "the target is 0.5 l0")
 def test_still_tank_with_a_slanted_wall_stays_still(tmp_path, cases_dir):
     r = _still_tank_with_slope(tmp_path, cases_dir)
     assert r["displacement"].max() <= 0.5

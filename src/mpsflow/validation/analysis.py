@@ -252,9 +252,10 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
     from ..run import make_simulation
 
     sim = make_simulation(case, device, precision)
-    p0 = sim.fetch()
+    p0 = sim.fetch()  # on the CPU the live arrays: what is needed of t = 0 is copied now
     order0 = np.argsort(p0.id)  # creation (id) order
     pos0 = p0.pos[:, order0].copy()
+    fluid_start = int((p0.ptype == FLUID).sum())
     H = surface_height(pos0[case.dim - 1, p0.ptype[order0] == FLUID])
     acc, cnt = np.zeros(sim.particles.n), 0
     while sim.time < t_end - 1e-9:
@@ -276,7 +277,7 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
     return {"error": float(np.mean(np.abs(pm - ref) / ref)), "depth": H - pos[up, deep], "pressure": pm,
             "reference": ref, "displacement": np.sqrt(((pos - pos0) ** 2).sum(axis=0))[fl] / case.l0,
             "start_depth": (H - pos0[up, fl]) / case.l0,
-            "particles": p.n, "fluid_start": int((p0.ptype == FLUID).sum()), "fluid_end": int(fl.sum()),
+            "particles": p.n, "fluid_start": fluid_start, "fluid_end": int(fl.sum()),
             "lost": sim.last.lost_particles, "H": H}
 
 
