@@ -139,14 +139,15 @@ def test_validate_quick_part_writes_a_report_from_its_runs(tmp_path, monkeypatch
     rep2 = json.loads(json.dumps(rep))
     rep2["scheme"] = "filtered"
     rep2["checks"] = [c for c in rep2["checks"] if c["name"] == "ritter"]
-    next(m for m in rep2["checks"][0]["metrics"] if m["name"] == prof["name"])["value"] = 0.0123
+    changed = next(m for m in rep2["checks"][0]["metrics"] if m["name"] == prof["name"])
+    changed["value"], changed["name"] = 0.0123, prof["name"] + "; here 9.99"  # a name carrying its own value
     (other / "report.json").write_text(json.dumps(rep2))
     side = tmp_path / "side"
     assert main(["validate", "--compare", str(out), str(other), "--out", str(side)]) == 0
-    page = (side / "README.md").read_text()
+    page = (side / "report.md").read_text()
     row = next(ln for ln in page.splitlines() if ln.startswith(f"| {prof['name']} |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
-    assert cells[2].startswith(f"{prof['value']:.4g}") and cells[3].startswith("0.0123")
+    assert cells[2].startswith(f"{prof['value']:.4g}") and cells[3].startswith("0.0123") and "(here 9.99)" in cells[3]
     hrow = next(ln for ln in page.splitlines() if ln.startswith("| largest fluid displacement |"))
     assert hrow.rstrip().endswith("| — |")  # the check the second report lacks
     assert "paper (quick" in page and "filtered (quick" in page

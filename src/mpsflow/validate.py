@@ -105,7 +105,7 @@ def run_validate(args) -> int:
 
 
 def run_compare(args) -> int:
-    """``--compare DIR ...``: the reports in those folders side by side, ``OUT/README.md``; no check runs."""
+    """``--compare DIR ...``: the reports in those folders side by side, ``OUT/report.md``; no check runs."""
     from .run import RunError, prepare_out_dir
     from .validation.report import comparison_markdown
 
@@ -129,8 +129,8 @@ def run_compare(args) -> int:
     except RunError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
-    atomic_write(out / "README.md", comparison_markdown(reps, [str(d) for d in args.compare]))
-    print(f"{len(reps)} reports side by side: {out / 'README.md'}")
+    atomic_write(out / "report.md", comparison_markdown(reps, [str(d) for d in args.compare]))
+    print(f"{len(reps)} reports side by side: {out / 'report.md'}")
     return 0
 
 
@@ -148,7 +148,7 @@ def add_arguments(ap) -> None:
     ap.add_argument("--overwrite", action="store_true", help="replace an existing report folder")
     ap.add_argument("--compare", nargs="+", metavar="DIR",
                     help="write the reports in these folders (each from mpsflow validate) side by side into "
-                         "OUT/README.md, e.g. the same suite with two schemes; runs no check")
+                         "OUT/report.md, e.g. the same suite with two schemes; runs no check")
     ap.add_argument("--scheme", default="paper", choices=tuple(SCHEMES),
                     help="method.scheme of every case (docs/method.md §7; default paper, the seed's scheme); a "
                          "check's own method keys still win")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import html
 import json
 import math
+import re
 
 from .. import __version__
 from ..run import git_commit
@@ -108,6 +109,19 @@ def report_markdown(rep: dict) -> str:
 
 
 
+_HERE = re.compile(r"; (here [-+0-9.eE]+)")
+
+
+def _cell(text: str) -> str:
+    """Text for a Markdown table cell (a | inside a name would end the cell)."""
+    return text.replace("|", "\\|")
+
+
+def _key(name: str) -> str:
+    """A metric's name without the value some names carry, so that reports line up."""
+    return _HERE.sub("", name)
+
+
 def comparison_markdown(reps: list[dict], sources: list[str]) -> str:
     """Several reports side by side (``mpsflow validate --compare``; e.g. the schemes of
     docs/method.md §7): per check, each report's verdict and run time, then every metric's value
@@ -136,18 +150,19 @@ def comparison_markdown(reps: list[dict], sources: list[str]) -> str:
         metrics = []
         for c in recs:
             for mt in (c or {}).get("metrics", []):
-                if mt["name"] not in metrics:
-                    metrics.append(mt["name"])
+                if _key(mt["name"]) not in metrics:
+                    metrics.append(_key(mt["name"]))
         for mname in metrics:
             cells, tol = [], ""
             for c in recs:
-                mt = None if c is None else next((m for m in c["metrics"] if m["name"] == mname), None)
+                mt = None if c is None else next((m for m in c["metrics"] if _key(m["name"]) == mname), None)
                 if mt is None:
                     cells.append("—")
                     continue
                 if not tol and mt["tolerance"] is not None:
                     tol = f"{mt['compare']} {_fmt(mt['tolerance'])}"
                 mark = "" if mt["passed"] is None else f" {v[mt['passed']]}"
-                cells.append(f"{_fmt(mt['value'])} {mt['unit']}{mark}".strip())
-            lines.append(f"| {mname} | {tol} | " + " | ".join(cells) + " |")
+                own = _HERE.search(mt["name"])  # a value the metric's name carries ("...; here 3.98")
+                cells.append(f"{_fmt(mt['value'])} {mt['unit']}{mark}".strip() + (f" ({own.group(1)})" if own else ""))
+            lines.append(f"| {_cell(mname)} | {tol} | " + " | ".join(_cell(c) for c in cells) + " |")
     return "\n".join(lines) + "\n"
