@@ -93,6 +93,34 @@ def test_validate_rejects_an_unknown_check(tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.parametrize("kv,says", [("method.foo=1", "[method.foo] unknown key"),
+                                     ("method.gamma=-1", "[method.gamma] must lie in [0, 1]"),
+                                     ("time.dt=0.1", "method keys only"), ("method.gamma", "method keys only")])
+def test_validate_set_takes_method_keys_checked_before_anything_is_written(tmp_path, capsys, kv, says):
+    assert main(["validate", "--only", "ritter", "--set", kv, "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"error: --set {kv}: ") and says in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_validate_set_reaches_every_case_and_a_checks_own_key_wins(tmp_path, monkeypatch, cases_dir):
+    from mpsflow.validation.report import comparison_markdown, report_dict, report_markdown
+    from mpsflow.validate import Suite
+
+    monkeypatch.chdir(cases_dir.parent)
+    suite = Suite(tmp_path, "quick", scheme="filtered", method=("method.gamma=0.0", "method.divergence='corrected'"))
+    for name in ("dambreak_2d", "hydrostatic_3d", "lobovsky_h300_2d"):
+        m = suite.case(name).data["method"]
+        assert m["gamma"] == 0.0 and m["divergence"] == "corrected" and m["repulsion_memory"] == 0.8  # the scheme's too
+    assert suite.case("dambreak_2d", overrides=["method.gamma=0.02"]).data["method"]["gamma"] == 0.02
+    rep = report_dict(suite, "now", 1.0, True, 1)
+    assert rep["method"] == ["method.gamma=0.0", "method.divergence='corrected'"]
+    md = report_markdown(rep)
+    assert "scheme filtered, method.gamma=0.0, method.divergence='corrected';" in md
+    assert "--scheme filtered --set method.gamma=0.0 --set method.divergence='corrected'`" in md
+    assert "| filtered, method.gamma=0.0, method.divergence='corrected' (quick" in comparison_markdown([rep, rep], ["a", "b"])
+
+
 def test_validate_quick_part_writes_a_report_from_its_runs(tmp_path, monkeypatch, cases_dir):
     """The CI part of `mpsflow validate --quick`: hydrostatics 2D and Ritter's dry bed.
 

@@ -56,6 +56,11 @@ def run_validate(args) -> int:
             print(f"error: --only: unknown check(s) {', '.join(bad)}; the checks are {', '.join(Suite.CHECKS)}",
                   file=sys.stderr)
             return 2
+    try:
+        method = check_method_settings(args.set)
+    except (CaseError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     from .backends import make_backend
 
     try:
@@ -75,10 +80,10 @@ def run_validate(args) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 3
     suite = Suite(out, mode, log=lambda msg: print(msg, file=sys.stderr), device=device, precision=args.precision,
-                  scheme=args.scheme)
+                  scheme=args.scheme, method=method)
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     t0 = time.perf_counter()
-    print(f"mpsflow validate --{mode} ({MODE_TIME[mode]}) on {device} ({args.precision}), scheme {args.scheme}: "
+    print(f"mpsflow validate --{mode} ({MODE_TIME[mode]}) on {device} ({args.precision}), scheme {args.scheme}{''.join(', ' + kv for kv in method)}: "
           f"{', '.join(names)} -> {out}", file=sys.stderr)
 
     def write(complete):
@@ -102,6 +107,28 @@ def run_validate(args) -> int:
             tol = "" if mt["tolerance"] is None else f" (tol {mt['compare']} {mt['tolerance']:g})"
             print(f"  [{mark}] {r['name']}: {mt['name']} = {_fmt(mt['value'])} {mt['unit']}{tol}")
     return 0 if rep["failed"] == 0 else 1
+
+
+def check_method_settings(settings) -> tuple[str, ...]:
+    """``--set KEY=VALUE`` of validate: method keys only (a check chooses its own cases,
+    spacings and times), each checked on a shipped case before anything is written; a
+    :class:`CaseError` names the key and the fix."""
+    from .config import CaseError, load_case
+
+    out = []
+    for kv in settings or ():
+        key = kv.split("=", 1)[0].strip()
+        if "=" not in kv or not key.startswith("method."):
+            raise CaseError(f"--set {kv}: validate takes method keys only (method.KEY=VALUE, e.g. "
+                            "method.divergence=corrected): the checks choose their own cases, spacings and times")
+        out.append(kv)
+    for kv in out:  # an unknown key or a bad value: the case loader's line, said of --set
+        case_file = _cases_dir() / "dambreak_2d.toml"
+        try:
+            load_case(case_file, overrides=[kv])
+        except CaseError as e:
+            raise CaseError(f"--set {kv}: " + str(e).split(": ", 1)[-1]) from None
+    return tuple(out)
 
 
 def run_compare(args) -> int:
@@ -149,6 +176,9 @@ def add_arguments(ap) -> None:
     ap.add_argument("--compare", nargs="+", metavar="DIR",
                     help="write the reports in these folders (each from mpsflow validate) side by side into "
                          "OUT/report.md, e.g. the same suite with two schemes; runs no check")
+    ap.add_argument("--set", action="append", default=[], metavar="method.KEY=VALUE",
+                    help="a method key for every case, on top of --scheme (repeatable; docs/case-format.md), e.g. "
+                         "--set method.divergence=corrected; a check's own method keys still win")
     ap.add_argument("--scheme", default="paper", choices=tuple(SCHEMES),
                     help="method.scheme of every case (docs/method.md §7; default paper, the seed's scheme); a "
                          "check's own method keys still win")

@@ -247,6 +247,7 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
     Returns the fluid particles deeper than 3 l0 (``depth``, ``pressure``, ``reference`` =
     rho g (H - z), H from :func:`surface_height`), their mean relative pressure error ``error``, every fluid particle's
     displacement in l0 (``displacement``) with its starting depth below H in l0 (``start_depth``)
+    and position (``start_position``)
     and the active fluid particles before and after (``fluid_start``, ``fluid_end``; ``lost``
     those taken out)."""
     from ..run import make_simulation
@@ -276,7 +277,7 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
     pm = acc[deep] / max(cnt, 1)
     return {"error": float(np.mean(np.abs(pm - ref) / ref)), "depth": H - pos[up, deep], "pressure": pm,
             "reference": ref, "displacement": np.sqrt(((pos - pos0) ** 2).sum(axis=0))[fl] / case.l0,
-            "start_depth": (H - pos0[up, fl]) / case.l0,
+            "start_depth": (H - pos0[up, fl]) / case.l0, "start_position": pos0[:, fl],
             "particles": p.n, "fluid_start": fluid_start, "fluid_end": int(fl.sum()),
             "lost": sim.last.lost_particles, "H": H}
 

@@ -102,10 +102,11 @@ class Suite:
     """Runs the checks of one mode into ``out`` and keeps their records."""
 
     def __init__(self, out: Path, mode: str = "quick", log=print, device: str = "cpu", precision: str = "float64",
-                 scheme: str = "paper"):
+                 scheme: str = "paper", method: tuple = ()):
         self.out, self.mode, self.log = Path(out), mode, log
         self.device, self.precision = device, precision
         self.scheme = scheme  # method.scheme of every case (docs/method.md §7); a check's own keys win
+        self.method = tuple(method)  # "method.KEY=VALUE" for every case, after the scheme; a check's own keys win
         self.settings = MODES[mode]
         self.figdir = self.out / "figures"
         self.figdir.mkdir(parents=True, exist_ok=True)
@@ -118,7 +119,8 @@ class Suite:
         from ..config import load_case
 
         scheme = [f"method.scheme={self.scheme!r}"] if self.scheme != "paper" else []
-        return load_case(self.cases / f"{name}.toml", overrides=scheme + list(overrides), spacing=spacing)
+        return load_case(self.cases / f"{name}.toml", overrides=scheme + list(self.method) + list(overrides),
+                         spacing=spacing)
 
     def figure(self, fig, name: str) -> str:
         from ..plot import _plt
