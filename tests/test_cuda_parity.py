@@ -123,6 +123,31 @@ def test_shared_memory_block_reductions(gpu_config):
     assert d["sum_error"] < 1e-12 and d["max_error"] == 0.0
 
 
+@pytest.mark.parametrize("gpu_config", ["0", "1"])
+def test_probes_and_gauges_on_the_gpu_match_the_cpu(gpu_config):
+    """Pressure probes and level gauges computed on the GPU (eqs. 42, 43; backend_cuda.k_probe_sums,
+    k_gauge_tops: no download for a probe row) against the CPU's: random particles over three
+    blocks, with the simulator's atomics and (MPSFLOW_SIM_GPU_CONFIG=1) the GPU's shared-memory
+    reductions; one gauge dry."""
+    d = _run("probe_sums", env_extra={"MPSFLOW_SIM_GPU_CONFIG": gpu_config})
+    assert d["threads_per_block"] == (256 if gpu_config == "1" else 32) and d["blocks"] == 3
+    assert d["shared_memory_reductions"] == (gpu_config == "1")
+    assert d["counted"] == 5 and d["sum_rel_error"] < 1e-12
+    assert d["tops_equal"] and d["tops_dry"] == 1
+
+
+def test_probe_rows_of_a_run_on_the_gpu_match_the_cpu():
+    """The tiny 2D case after a step: Probes.sample_on (where the particles are) on CUDA equals
+    the CPU's to round-off, and on the CPU it is bitwise the host path (Probes.sample of the
+    fetched particles); a probe and a gauge in the dry read 0 and the floor."""
+    d = _run("probes")
+    assert d["case2d_names"] == ["floor", "dry", "h", "h_dry"]
+    floor, dry, h, h_dry = d["case2d_values"]
+    assert floor > 10.0 and dry == 0.0 and 0.06 < h < 0.09 and h_dry == 0.0
+    assert d["case2d_cpu_host_equal"]
+    assert d["case2d_max_abs"] <= 1e-9 and d["case2d_cuda_host_max_abs"] <= 1e-9
+
+
 def test_cli_run_device_cuda_under_simulator(tmp_path):
     case = tmp_path / "tiny.toml"
     case.write_text("""

@@ -137,12 +137,12 @@ def _dambreak_3d(variant: str) -> dict:
     probes = Probes(case, sim.params.consts.n0)
     k = probes.names.index("p_end_wall")
     out = {"l0": case.l0, "dt": case.time["dt"], "particles": int(sim.particles.n), "status": "done"}
-    t, p = [0.0], [probes.sample(sim.fetch())[k]]
+    t, p = [0.0], [probes.sample_on(sim.backend, sim.state)[k]]
     try:
         while sim.time < 1.0 - 0.5 * sim.params.dt:
             check_stability(sim, sim.step())
             t.append(sim.time)
-            p.append(probes.sample(sim.fetch())[k])
+            p.append(probes.sample_on(sim.backend, sim.state)[k])
     except Exception as e:
         return {**out, "status": f"unstable at t = {sim.time:.4g} s: {e}"}
     t, p = np.array(t), np.array(p)

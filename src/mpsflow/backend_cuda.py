@@ -302,6 +302,31 @@ def k_fluid_stats(pos_a, pos_b, vel, ptype, surface, out):
 
 
 @cuda.jit
+def k_probe_sums(pos, ptype, pressure, points, radii, out):
+    """out[2k] += Σ W, out[2k + 1] += Σ W P of pressure probe k (docs/method.md eq. 42)."""
+    i = cuda.grid(1)
+    for k in range(radii.shape[0]):
+        w = 0.0
+        wp = 0.0
+        if i < ptype.shape[0]:
+            w = op.probe_weight(pos, ptype, i, points[0, k], points[1, k], points[2, k], radii[k])
+            wp = w * pressure[i]
+        _block_sum(w, out, 2 * k)
+        _block_sum(wp, out, 2 * k + 1)
+
+
+@cuda.jit
+def k_gauge_tops(pos, ptype, ndens, points, radii, up, n_min, out):
+    """out[k] = max(out[k], the highest fluid particle at level gauge k) (docs/method.md eq. 43)."""
+    i = cuda.grid(1)
+    for k in range(radii.shape[0]):
+        h = -math.inf
+        if i < ptype.shape[0]:
+            h = op.gauge_height(pos, ptype, ndens, i, points[0, k], points[1, k], radii[k], up, n_min)
+        _block_max(h, out, k)
+
+
+@cuda.jit
 def k_gather(src, dst, order):
     i = cuda.grid(1)
     if i < order.shape[0]:
@@ -732,6 +757,25 @@ class CudaBackend:
                         ptype=s.ptype.copy_to_host(), free_surface=s.surface.copy_to_host(), id=s.id.copy_to_host(),
                         body=s.body.copy_to_host(), pressure_memory=s.pmem.copy_to_host().astype(np.float64))
         return p
+
+    def probe_sums(self, s, points, radii):
+        """(Σ W, Σ W P) of each pressure probe (docs/method.md eq. 42), summed on the GPU."""
+        m = len(radii)
+        out = cuda.to_device(np.zeros(2 * m))
+        if m:
+            k_probe_sums[_blocks(s.n), TPB](s.pos, s.ptype, s.pressure, cuda.to_device(np.ascontiguousarray(points)),
+                                            cuda.to_device(np.asarray(radii, dtype=np.float64)), out)
+        h = out.copy_to_host()
+        return h[0::2], h[1::2]
+
+    def gauge_tops(self, s, points, radii, up, n_min):
+        """The highest fluid particle at each level gauge (docs/method.md eq. 43), -inf where none."""
+        m = len(radii)
+        out = cuda.to_device(np.full(m, -np.inf))
+        if m:
+            k_gauge_tops[_blocks(s.n), TPB](s.pos, s.ptype, s.ndens, cuda.to_device(np.ascontiguousarray(points)),
+                                            cuda.to_device(np.asarray(radii, dtype=np.float64)), up, float(n_min), out)
+        return out.copy_to_host()
 
     # -------------------------------------------------------------- stages
     def build_neighbours(self, s, reorder=False, at_star=False, radius=None):

@@ -93,6 +93,18 @@ class CpuBackend:
     def download(self, s: CpuState) -> ParticleSet:
         return s.p
 
+    def probe_sums(self, s: CpuState, points, radii):
+        """(Σ W, Σ W P) of each pressure probe (docs/method.md eq. 42)."""
+        from .probes import probe_sums
+
+        return probe_sums(s.p.pos, s.p.ptype, s.p.pressure, points, radii)
+
+    def gauge_tops(self, s: CpuState, points, radii, up, n_min):
+        """The highest fluid particle at each level gauge (docs/method.md eq. 43), -inf where none."""
+        from .probes import gauge_tops
+
+        return gauge_tops(s.p.pos, s.p.ptype, s.p.number_density, points, radii, up, n_min)
+
     # -------------------------------------------------------------- stages
     def build_neighbours(self, s: CpuState, reorder=False, at_star=False, radius=None):
         pm = s.params

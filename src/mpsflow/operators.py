@@ -29,6 +29,37 @@ def weight(r, re):
 
 
 @register_jitable
+def probe_weight(pos, ptype, i, px, py, pz, radius):
+    """Kernel weight (3) of particle i in a pressure probe at (px, py, pz) with the given radius:
+    fluid and wall particles within it count, others 0 (the probe is their kernel-weighted mean
+    pressure, docs/method.md eq. 42)."""
+    if ptype[i] != FLUID and ptype[i] != WALL:
+        return 0.0
+    dx = pos[0, i] - px
+    dy = pos[1, i] - py
+    dz = pos[2, i] - pz
+    d2 = dx * dx + dy * dy + dz * dz
+    if d2 < radius * radius:
+        return weight(math.sqrt(d2), radius)
+    return 0.0
+
+
+@register_jitable
+def gauge_height(pos, ptype, ndens, i, gx, gy, radius, up, n_min):
+    """Height pos[up, i] of particle i for a level gauge at horizontal (gx, gy) (gy unused in 2D):
+    a fluid particle with n >= n_min within the gauge's horizontal radius; -inf otherwise
+    (the gauge reads the highest, docs/method.md eq. 43)."""
+    if ptype[i] != FLUID or ndens[i] < n_min:
+        return -math.inf
+    d2 = (pos[0, i] - gx) ** 2
+    if up == 2:
+        d2 += (pos[1, i] - gy) ** 2
+    if d2 < radius * radius:
+        return pos[up, i]
+    return -math.inf
+
+
+@register_jitable
 def viscosity_gravity(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, nu, dt, gx, gy, gz):
     """docs/method.md eq. (11): V* = V + dt (nu <lap V> + g) for a fluid particle; walls stay at rest.
 

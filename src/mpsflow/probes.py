@@ -1,4 +1,6 @@
-"""Probes: pressure at points and water level at gauges, sampled from the particles on the host.
+"""Probes: pressure at points and water level at gauges (docs/method.md eqs. 42, 43), sampled
+where the particles live (``Probes.sample_on``: the backend's pass, on the CPU's cores or the GPU)
+or from particles on the host (``Probes.sample``).
 
 * Pressure probe: the kernel-weighted mean (docs/method.md eq. 3 kernel, radius ``radius`` l0, default
   2.1 l0) of the pressures of fluid and wall particles around the point; 0 when none is near.
@@ -13,35 +15,50 @@ import numpy as np
 from numba import njit, prange
 
 from .config import tank_floor
-from .operators import weight
-from .particles import FLUID, WALL, ParticleSet
+from .operators import gauge_height, probe_weight
+from .particles import FLUID, ParticleSet
 
 NBLOCKS = 64  # fixed reduction blocks: the same sums for any number of threads
 
 
 @njit(parallel=True, cache=True)
-def _probe_sums(pos, ptype, pressure, points, radii):
-    """(Σ W, Σ W P) of the fluid and wall particles within each probe's radius (docs/method.md
-    eq. 3 kernel), in one pass over the particles, blocked so that the sums do not depend on the
-    thread count."""
+def probe_sums(pos, ptype, pressure, points, radii):
+    """(Σ W, Σ W P) of each pressure probe (docs/method.md eq. 42) in one pass over the particles,
+    blocked so that the sums do not depend on the thread count (the CPU's; CUDA:
+    ``backend_cuda.k_probe_sums``, the same :func:`operators.probe_weight`)."""
     n, m = ptype.shape[0], points.shape[1]
     sw = np.zeros((NBLOCKS, m))
     swp = np.zeros((NBLOCKS, m))
     size = (n + NBLOCKS - 1) // NBLOCKS
     for blk in prange(NBLOCKS):
         for i in range(blk * size, min(n, (blk + 1) * size)):
-            if ptype[i] != FLUID and ptype[i] != WALL:
-                continue
             for k in range(m):
-                dx = pos[0, i] - points[0, k]
-                dy = pos[1, i] - points[1, k]
-                dz = pos[2, i] - points[2, k]
-                d2 = dx * dx + dy * dy + dz * dz
-                if d2 < radii[k] * radii[k]:
-                    w = weight(np.sqrt(d2), radii[k])
+                w = probe_weight(pos, ptype, i, points[0, k], points[1, k], points[2, k], radii[k])
+                if w > 0.0:
                     sw[blk, k] += w
                     swp[blk, k] += w * pressure[i]
     return sw.sum(axis=0), swp.sum(axis=0)
+
+
+@njit(parallel=True, cache=True)
+def gauge_tops(pos, ptype, ndens, points, radii, up, n_min):
+    """The highest fluid particle (n >= n_min) within each gauge's horizontal radius
+    (docs/method.md eq. 43, before its + l0/2), -inf where none is; the CPU's (CUDA:
+    ``backend_cuda.k_gauge_tops``, the same :func:`operators.gauge_height`)."""
+    n, m = ptype.shape[0], radii.shape[0]
+    top = np.full((NBLOCKS, m), -np.inf)
+    size = (n + NBLOCKS - 1) // NBLOCKS
+    for blk in prange(NBLOCKS):
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            for k in range(m):
+                h = gauge_height(pos, ptype, ndens, i, points[0, k], points[1, k], radii[k], up, n_min)
+                if h > top[blk, k]:
+                    top[blk, k] = h
+    out = np.full(m, -np.inf)
+    for k in range(m):
+        for blk in range(NBLOCKS):
+            out[k] = max(out[k], top[blk, k])
+    return out
 
 
 class Probes:
@@ -56,17 +73,35 @@ class Probes:
         self._points = np.ascontiguousarray(np.stack([x for _, x, _ in self.pressure], axis=1)) if self.pressure \
             else np.zeros((3, 0))
         self._radii = np.array([re for _, _, re in self.pressure], dtype=float)
+        gp = np.zeros((2, len(self.levels)))  # the gauges' horizontal points (x, y; y unused in 2D)
+        for k, (_, x, _) in enumerate(self.levels):
+            gp[:len(x), k] = x[:2]
+        self._gauge_points = gp
+        self._gauge_radii = np.array([r for _, _, r in self.levels], dtype=float)
 
     @property
     def names(self) -> list[str]:
         return [n for n, _, _ in self.pressure] + [n for n, _, _ in self.levels]
 
     def sample(self, p: ParticleSet) -> list[float]:
+        """The probes' and gauges' values (eqs. 42, 43) from particles on the host."""
         out = []
         if self.pressure:
-            sw, swp = _probe_sums(p.pos, p.ptype, p.pressure, self._points, self._radii)
+            sw, swp = probe_sums(p.pos, p.ptype, p.pressure, self._points, self._radii)
             out = [float(b / a) if a > 0.0 else 0.0 for a, b in zip(sw, swp)]
         out += list(self.levels_at(p, [x for _, x, _ in self.levels], [r for _, _, r in self.levels]))
+        return out
+
+    def sample_on(self, backend, state) -> list[float]:
+        """The same values computed where the particles live (``backend.probe_sums``,
+        ``backend.gauge_tops``): on CUDA nothing but the sums comes to the host."""
+        out = []
+        if self.pressure:
+            sw, swp = backend.probe_sums(state, self._points, self._radii)
+            out = [float(b / a) if a > 0.0 else 0.0 for a, b in zip(sw, swp)]
+        if self.levels:
+            tops = backend.gauge_tops(state, self._gauge_points, self._gauge_radii, self.dim - 1, 0.5 * self.n0)
+            out += [float(t) + 0.5 * self.l0 if np.isfinite(t) else float(self.floor) for t in tops]
         return out
 
     def noise_summary(self, rows: list, window: float) -> dict:

@@ -247,7 +247,7 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
         host = sim.fetch()
         writer.write_particles(host, 0.0)
         if probes.names:
-            writer.add_probe_row(0.0, probes.sample(host))
+            writer.add_probe_row(0.0, probes.sample_on(sim.backend, sim.state))
         next_out, next_probe, next_ckpt = t_out, t_probe, t_ckpt
     else:
         meta = restored[2]
@@ -313,15 +313,15 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
             off_schedule = due_out and not scheduled
             due_probe = bool(probes.names) and st.time >= next_probe - 0.5 * dt
             due_profiles = profiles.due(st.time, dt) if profiles else []
-            if due_out or due_probe or due_profiles:
+            if due_probe:  # computed where the particles are (eqs. 42, 43): no download for a probe row
+                writer.add_probe_row(st.time, probes.sample_on(sim.backend, sim.state))
+                while next_probe <= st.time + 0.5 * dt:
+                    next_probe += t_probe
+            if due_out or due_profiles:
                 host = sim.fetch()
                 for tp in due_profiles:
                     profiles.sample(host, tp)
                     atomic_write(out / "centreline_profiles.csv", profiles.csv())
-                if due_probe:
-                    writer.add_probe_row(st.time, probes.sample(host))
-                    while next_probe <= st.time + 0.5 * dt:
-                        next_probe += t_probe
                 if due_out:
                     writer.write_particles(host, st.time)
                     writer.write_probes()

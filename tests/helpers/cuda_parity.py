@@ -75,8 +75,12 @@ def main():
     if sys.argv[1] == "reductions":
         print(json.dumps(check_block_reductions()))
         return
+    if sys.argv[1] in ("probes", "probe_sums"):  # probe_sums: the random particles only
+        print(json.dumps(check_probes(sys.argv[1] == "probes")))
+        return
     if sys.argv[1] == "all":  # every check in one process (one JIT compilation): for real GPUs
         print(json.dumps(check_block_reductions()))
+        print(json.dumps(check_probes()))
         for dim, steps, precision in ((2, 3, "float64"), (3, 3, "float64"), (2, 3, "float32"), (3, 3, "float32")):
             print(json.dumps(compare(dim, steps, precision)), flush=True)
         for dim in (2, 3):
@@ -147,6 +151,62 @@ def check_block_reductions():
     _reduce_kernel[3, TPB](cuda.to_device(x), out)
     s, m = out.copy_to_host()
     return {"sum_error": abs(s - x.sum()), "max_error": abs(m - x.max()), "threads_per_block": TPB, "blocks": 3}
+
+
+def check_probes(cases=True):
+    """Pressure probes and level gauges (docs/method.md eqs. 42, 43) on the GPU against the CPU:
+    random particles over three blocks (gauges in 3D: x and y), then (``cases``) the tiny 2D case
+    after a step (gauges in 2D: x only)."""
+    from types import SimpleNamespace
+
+    from mpsflow.backends import CpuBackend
+    from mpsflow.particles import ParticleSet
+    from mpsflow.probes import Probes
+
+    rng = np.random.default_rng(1)
+    n = 3 * TPB - 7
+    pos = rng.uniform(0.0, 0.1, (3, n))
+    ptype = rng.integers(0, 3, n).astype(np.uint8)
+    pressure = rng.uniform(0.0, 1000.0, n)
+    ndens = rng.uniform(0.0, 2.0, n)
+    points = rng.uniform(0.02, 0.08, (3, 5))
+    radii = np.full(5, 0.021)
+    gpoints, gradii = points[:2].copy(), np.array([0.03, 0.03, 0.03, 0.03, 1e-6])  # the last one dry
+    host = SimpleNamespace(p=ParticleSet(pos=pos, vel=np.zeros((3, n)), pressure=pressure, number_density=ndens, free_surface=np.zeros(n, np.uint8), id=np.arange(n),
+                                         ptype=ptype))
+    dev = SimpleNamespace(n=n, pos=cuda.to_device(pos), ptype=cuda.to_device(ptype), pressure=cuda.to_device(pressure),
+                          ndens=cuda.to_device(ndens))
+    cpu, gpu = CpuBackend(), backend_cuda.CudaBackend()
+    sw_c, swp_c = cpu.probe_sums(host, points, radii)
+    sw_g, swp_g = gpu.probe_sums(dev, points, radii)
+    top_c = cpu.gauge_tops(host, gpoints, gradii, 2, 1.0)
+    top_g = gpu.gauge_tops(dev, gpoints, gradii, 2, 1.0)
+    out = {"threads_per_block": TPB, "blocks": int((n + TPB - 1) // TPB), "counted": int((sw_c > 0).sum()),
+           "sum_rel_error": float(max(np.abs(sw_g - sw_c).max() / sw_c.max(), np.abs(swp_g - swp_c).max() / swp_c.max())),
+           "tops_equal": bool(np.array_equal(top_c, top_g)), "tops_dry": int(np.isinf(top_c).sum()),
+           "shared_memory_reductions": backend_cuda._block_sum is block_sum_shared}
+    for dim in ((2,) if cases else ()):
+        raw = _tiny_raw(dim)
+        if dim == 2:
+            raw["pressure_probe"] = [{"name": "floor", "position": [0.025, 0.005]}, {"name": "dry", "position": [0.1, 0.1]}]
+            raw["level_gauge"] = [{"name": "h", "position": [0.025]}, {"name": "h_dry", "position": [0.1]}]
+        else:
+            raw["pressure_probe"] = [{"name": "floor", "position": [0.02, 0.02, 0.005]}]
+            raw["level_gauge"] = [{"name": "h", "position": [0.02, 0.02]}, {"name": "h_dry", "position": [0.045, 0.02]}]
+        case = validate(raw)
+        vals = {}
+        for device in ("cpu", "cuda"):
+            sim = make_simulation(case, device=device)
+            sim.step()
+            pr = Probes(case, sim.params.consts.n0)
+            vals[device] = (pr.sample_on(sim.backend, sim.state), pr.sample(sim.fetch()), pr.names)
+        c, g = np.array(vals["cpu"][0]), np.array(vals["cuda"][0])
+        out[f"case{dim}d_names"] = vals["cpu"][2]
+        out[f"case{dim}d_values"] = c.tolist()
+        out[f"case{dim}d_max_abs"] = float(np.abs(c - g).max())
+        out[f"case{dim}d_cpu_host_equal"] = bool(np.array_equal(c, np.array(vals["cpu"][1])))
+        out[f"case{dim}d_cuda_host_max_abs"] = float(np.abs(g - np.array(vals["cuda"][1])).max())
+    return out
 
 
 if __name__ == "__main__":

@@ -366,10 +366,10 @@ def gate_dambreak_history(sim, H: float, x_gate: float, t_end: float, front_ever
     T, X, TP, P = [], [], [], []
 
     def sample(front: bool):
-        p = sim.fetch()
         TP.append(sim.time * scale)
-        P.append(probes.sample(p))
+        P.append(probes.sample_on(sim.backend, sim.state))  # on the device: no download every step
         if front:
+            p = sim.fetch()
             T.append(sim.time * scale)
             X.append((surge_front(p, case.dim, floor, case.l0) - x_gate) / H)
 
