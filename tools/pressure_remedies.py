@@ -3,7 +3,7 @@
 
     python tools/pressure_remedies.py [--jobs 2] [--only lobovsky,still] [--variants paper,hl]
 
-Tasks: lobovsky (H = 0.3 m, H/60: noise, peaks, front), front_h300_15 / front_h300_30 /
+Tasks: lobovsky (H = 0.3 m, H/60: noise, peaks, front), push (issue 19's push at 8 ms), front_h300_15 / front_h300_30 /
 front_h600_60 (the front at the lobovsky check's other spacings), noise_h300_30 / noise_h300_90
 (lobovsky's noise at H/30 and H/90), dambreak_3d, still,
 still_square, stability_a60 / stability_a90 (the 2D dam break to T = 8 with dt ∝ l0).
@@ -60,6 +60,9 @@ VARIANTS = {
     "difference": ['method.pressure_gradient="difference"'],
     "memory0.8": ["method.repulsion_memory=0.8"],
     "memory0.8+shift": ["method.repulsion_memory=0.8", 'method.shifting="fickian"'],
+    "cdiv": ['method.divergence="corrected"'],
+    "cdiv+g0.003": ['method.divergence="corrected"', "method.gamma=0.003"],
+    "cdiv+g0": ['method.divergence="corrected"', "method.gamma=0.0"],
     "paper-noclip": ["method.clip_negative_pressure=false"],
     "paper-nocollision": ["method.collision=false"],
 }
@@ -228,7 +231,29 @@ def _stability(variant: str, divisions: int) -> dict:
     return out
 
 
-TASKS = {"lobovsky": _lobovsky, "still": _still, "still_square": lambda v: _still(v, "still_square"),
+PUSH_DIVISIONS = (30, 60)  # issue 19: the push within 2 % at a/30 and a/60
+
+
+def _push(variant: str) -> dict:
+    """Issue 19's push: the 2D column's mean horizontal acceleration at 8 ms over its t = 0+
+    potential-flow value, minus 1 (``validation.column_onset_run``), at a/30 and a/60."""
+    from mpsflow.config import load_case
+    from mpsflow.run import check_stability
+    from mpsflow.validation.analysis import column_onset_run
+
+    a = 0.15
+    out = {"status": "done", "push": {}}
+    for n in PUSH_DIVISIONS:
+        case = load_case(ROOT / "cases" / "dambreak_2d.toml", spacing=a / n, overrides=VARIANTS[variant])
+        try:
+            q = column_onset_run(case, 0.002, 0.008, check=check_stability)
+        except Exception as e:
+            return {"status": f"unstable at a/{n}: {e}"}
+        out["push"][str(n)] = q["mean_later"][0] / q["mean_exact"][0] - 1.0
+    return out
+
+
+TASKS = {"lobovsky": _lobovsky, "push": _push, "still": _still, "still_square": lambda v: _still(v, "still_square"),
          "front_h300_15": lambda v: _lobovsky(v, 300, 15), "front_h300_30": lambda v: _lobovsky(v, 300, 30),
          "front_h600_60": lambda v: _lobovsky(v, 600, 60),
          "noise_h300_30": lambda v: _lobovsky(v, 300, 30, sensors=True),
@@ -342,6 +367,25 @@ def write_doc(results: dict) -> None:
                 continue
             lines.append(f"| {v} | done | {_fmt(100 * r['hydrostatic_error'], '{:.2f} %')} | "
                          f"{_fmt(r['max_displacement_l0'], '{:.2f}')} | {r['lost']} |")
+        lines.append("")
+    push = results.get("push", {})
+    if push:
+        lines += ["## The push after the start (issue 19): the 2D column's mean x-acceleration at 8 ms ÷ its "
+                  "t = 0+ value − 1", "",
+                  "`validation.column_onset_run` on `cases/dambreak_2d.toml`; the target is within ±2 % at a/30 "
+                  "and a/60. Beside it the still tank as shipped (the table above): the cure of the push must "
+                  "not cost the still water.", "",
+                  "| variant | a/30 | a/60 | still tank: error, largest displacement [l0] |", "|---|---|---|---|"]
+        for v, r in push.items():
+            st = results.get("still", {}).get(v)
+            still = "" if st is None else (f"{_fmt(100 * st['hydrostatic_error'], '{:.2f} %')}, "
+                                           f"{_fmt(st['max_displacement_l0'], '{:.2f}')}" if st.get("status") == "done"
+                                           else st["status"].split(": ")[0])
+            if r.get("status") != "done":
+                lines.append(f"| {v} | {r['status'].split(': ')[0]} | | {still} |")
+                continue
+            lines.append(f"| {v} | " + " | ".join(_fmt(100 * r["push"][str(n)], "{:+.1f} %") for n in PUSH_DIVISIONS)
+                         + f" | {still} |")
         lines.append("")
     fronts = {k: results.get(k, {}) for k in ("front_h300_15", "front_h300_30", "lobovsky", "front_h600_60")}
     if any(fronts[k] for k in ("front_h300_15", "front_h300_30", "front_h600_60")):
