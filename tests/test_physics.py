@@ -164,3 +164,20 @@ def test_the_corrected_divergence_keeps_the_collapse_push(cases_dir):
     print(f"mean a_x at 8 ms: {rel:+.4f} of the exact t = 0+ value")
     assert abs(rel) <= 0.02
     assert r["error"] <= 0.01  # the start is still right
+
+
+def test_the_corrected_divergence_at_the_walls_keeps_the_push_and_the_still_tank(cases_dir):
+    """method.divergence = 'corrected_walls' ((26) at the wall particles only, the paper's γ): the
+    push at 8 ms within 2 % at a/30 (measured −1.5 %; the paper's −5.3 %; at a/60 −8.3 % against
+    −15.9 %, docs/pressure/remedies.md), and the shipped still tank (close-packed, where
+    'corrected' blows up within 16 steps) stays hydrostatic within 3 % with every particle within
+    0.5 l0 (measured 1.55 %, 0.40 l0; with γ = 0 it drifts: 8.3 %)."""
+    from mpsflow.validation.analysis import hydrostatic_run
+
+    ov = ['method.divergence="corrected_walls"']
+    r = column_onset_run(load_case(cases_dir / "dambreak_2d.toml", spacing=0.15 / 30, overrides=ov), 0.002, 0.008)
+    rel = r["mean_later"][0] / r["mean_exact"][0] - 1.0
+    still = hydrostatic_run(load_case(cases_dir / "hydrostatic_2d.toml", overrides=ov))
+    print(f"push {rel:+.4f}; still tank error {still['error']:.4f}, displacement {still['displacement'].max():.2f} l0")
+    assert abs(rel) <= 0.02 and r["error"] <= 0.01
+    assert still["error"] <= 0.03 and still["displacement"].max() <= 0.5 and still["lost"] == 0

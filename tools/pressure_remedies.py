@@ -63,6 +63,8 @@ VARIANTS = {
     "cdiv": ['method.divergence="corrected"'],
     "cdiv+g0.003": ['method.divergence="corrected"', "method.gamma=0.003"],
     "cdiv+g0": ['method.divergence="corrected"', "method.gamma=0.0"],
+    "cwall": ['method.divergence="corrected_walls"'],
+    "cwall+g0": ['method.divergence="corrected_walls"', "method.gamma=0.0"],
     "paper-noclip": ["method.clip_negative_pressure=false"],
     "paper-nocollision": ["method.collision=false"],
 }

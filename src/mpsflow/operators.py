@@ -344,8 +344,9 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
     Source (docs/method.md eq. 13, mixed): b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
     <div V>_i = (D/n0) Σ (V_j - V_i)·(r_j - r_i) / |r_j - r_i|² W(re) over all neighbours.
     ``div_form`` 1 (``method.divergence = "corrected"``): the divergence of eqs. (26), (27) where
-    the fluid neighbours span the space, else the paper's; 2 (``"hs"``): eq. (31), the time
-    derivative of the number density (Khayyer & Gotoh 2009). ``src_form`` 1 (``method.source =
+    the fluid neighbours span the space, else the paper's; 3 (``"corrected_walls"``): the same at
+    the wall particles only; 2 (``"hs"``): eq. (31), the time derivative of the number density
+    (Khayyer & Gotoh 2009). ``src_form`` 1 (``method.source =
     "ecs"``): eq. (32), the error-compensating source (Khayyer & Gotoh 2011) instead of γ.
     Matrix (docs/method.md eq. 6): A_ii = c Σ_j W_ij(re_lap) over fluid and wall neighbours, A_ij = -c W_ij
     for inner j (surface neighbours have P = 0 and drop out), c = 2D/(n0 λ), written at the
@@ -405,7 +406,7 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
                 val[base + count * stride] = -a
                 count += 1
     div *= d_over_n0
-    if div_form == 1:
+    if div_form == 1 or (div_form == 3 and ptype[i] == WALL):
         ok, dc = corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim)
         if ok:
             div = dc
