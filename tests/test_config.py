@@ -130,3 +130,24 @@ def test_case_format_doc_is_the_schema():
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "case-format.md").read_text()
     assert describe_schema() in doc
+
+
+def test_numba_cache_is_keyed_on_every_source_file(tmp_path):
+    """Numba keys a kernel's cache on the kernel's own file only; mpsflow puts the cache in a
+    folder named after a hash of all its sources, so an operator changed in another file (inlined
+    with register_jitable) cannot reuse stale machine code after an upgrade."""
+    import shutil
+    from pathlib import Path
+
+    import numba.core.config
+
+    import mpsflow
+
+    src = Path(mpsflow.__file__).parent
+    assert numba.core.config.CACHE_DIR.endswith(mpsflow.source_digest())
+    copy = tmp_path / "mpsflow"
+    shutil.copytree(src, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert mpsflow.source_digest(copy) == mpsflow.source_digest()
+    with open(copy / "operators.py", "a") as f:
+        f.write("# changed\n")
+    assert mpsflow.source_digest(copy) != mpsflow.source_digest()
