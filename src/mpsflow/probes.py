@@ -16,7 +16,7 @@ from numba import njit, prange
 
 from .config import tank_floor
 from .operators import gauge_height, probe_weight
-from .particles import FLUID, ParticleSet
+from .particles import ParticleSet
 
 NBLOCKS = 64  # fixed reduction blocks: the same sums for any number of threads
 
@@ -85,24 +85,25 @@ class Probes:
 
     def sample(self, p: ParticleSet) -> list[float]:
         """The probes' and gauges' values (eqs. 42, 43) from particles on the host."""
-        out = []
-        if self.pressure:
-            sw, swp = probe_sums(p.pos, p.ptype, p.pressure, self._points, self._radii)
-            out = [float(b / a) if a > 0.0 else 0.0 for a, b in zip(sw, swp)]
-        out += list(self.levels_at(p, [x for _, x, _ in self.levels], [r for _, _, r in self.levels]))
-        return out
+        sw, swp = probe_sums(p.pos, p.ptype, p.pressure, self._points, self._radii)
+        tops = gauge_tops(p.pos, p.ptype, p.number_density, self._gauge_points, self._gauge_radii, self.dim - 1,
+                          0.5 * self.n0)
+        return self._values(sw, swp, tops)
 
     def sample_on(self, backend, state) -> list[float]:
         """The same values computed where the particles live (``backend.probe_sums``,
         ``backend.gauge_tops``): on CUDA nothing but the sums comes to the host."""
-        out = []
-        if self.pressure:
-            sw, swp = backend.probe_sums(state, self._points, self._radii)
-            out = [float(b / a) if a > 0.0 else 0.0 for a, b in zip(sw, swp)]
-        if self.levels:
-            tops = backend.gauge_tops(state, self._gauge_points, self._gauge_radii, self.dim - 1, 0.5 * self.n0)
-            out += [float(t) + 0.5 * self.l0 if np.isfinite(t) else float(self.floor) for t in tops]
-        return out
+        sw, swp = backend.probe_sums(state, self._points, self._radii) if self.pressure else ((), ())
+        tops = backend.gauge_tops(state, self._gauge_points, self._gauge_radii, self.dim - 1, 0.5 * self.n0) \
+            if self.levels else ()
+        return self._values(sw, swp, tops)
+
+    def _values(self, sw, swp, tops, dry=None) -> list[float]:
+        """Eq. (42) from the sums (0 where no particle counts), then eq. (43) from the tops
+        (``dry``, default the tank floor, where none is)."""
+        dry = float(self.floor) if dry is None else dry
+        return ([float(b / a) if a > 0.0 else 0.0 for a, b in zip(sw, swp)]
+                + [float(t) + 0.5 * self.l0 if np.isfinite(t) else dry for t in tops])
 
     def noise_summary(self, rows: list, window: float) -> dict:
         """docs/method.md eq. (36) for each pressure probe of the rows written so far (time first),
@@ -123,17 +124,14 @@ class Probes:
         return {"window_s": window, "sample_interval_s": float(np.median(np.diff(t))), "probes": out}
 
     def levels_at(self, p: ParticleSet, points, radii, dry=None) -> np.ndarray:
-        """Water level (top fluid particle + l0/2) at horizontal points; ``dry`` (default: the
-        tank floor) where no fluid is within the radius."""
-        up = self.dim - 1
-        fluid = (p.ptype == FLUID) & (p.number_density >= 0.5 * self.n0)
-        pos = p.pos[:, fluid]
-        out = np.empty(len(points))
-        for k, (x, rad) in enumerate(zip(points, radii)):
-            d2 = ((pos[:up] - np.asarray(x)[:up, None]) ** 2).sum(axis=0)
-            m = d2 < rad * rad
-            out[k] = pos[up, m].max() + 0.5 * self.l0 if m.any() else (self.floor if dry is None else dry)
-        return out
+        """Water level (eq. 43: top fluid particle + l0/2) at horizontal points; ``dry`` (default:
+        the tank floor) where no fluid is within the radius."""
+        gp = np.zeros((2, len(points)))
+        for k, x in enumerate(points):
+            gp[:self.dim - 1, k] = np.asarray(x, dtype=float)[:self.dim - 1]
+        tops = gauge_tops(p.pos, p.ptype, p.number_density, gp, np.asarray(radii, dtype=float), self.dim - 1,
+                          0.5 * self.n0)
+        return np.array(self._values((), (), tops, dry), dtype=float)
 
 
 def _finite(x):
