@@ -40,14 +40,15 @@ def test_cuda_simulator_matches_cpu_float64(dim, steps):
 
 @pytest.mark.parametrize("dim,solver", [(2, "mg_cg"), (3, "mg_cg"), (2, "mg_cg:v_cycle"), (2, "mg_cg+mirror"),
                                         (3, "mg_cg+cdiv+mem"), (2, "mg_cg+kg+shift"),
-                                        (2, "mg_cg+mirror+cwall")])
+                                        (2, "mg_cg+mirror+cwall"), (2, "mg_cg+mirror+call")])
 def test_cuda_simulator_multigrid_matches_cpu(dim, solver):
     """method.solver = 'mg_cg' (the default; additive particle level, and the V-cycle): the same
     multigrid (backend_cuda.CudaMgKernels) as on the CPU (backend_cpu.MgKernels) — the same
     iteration counts, the same pressure. '+mirror': method.free_surface = 'mirror' (the surface
     particles' pressure solved), the same surface flags. '+cdiv': method.divergence = 'corrected'
     (the corrective matrix's 3x3 inverse on both devices); '+cwall': the same at the wall particles
-    only (method.divergence = 'corrected_walls'); '+mem': method.repulsion_memory = 0.8
+    only (method.divergence = 'corrected_walls'); '+call': method.divergence = 'corrected_all' with
+    method.source = 'mixed_bulk' (eqs. 44, 45); '+mem': method.repulsion_memory = 0.8
     (eq. 41: the filtered pressure kept per particle, reordered with it). '+kg+shift': Khayyer & Gotoh's HS
     divergence, ECS source, HL Laplacian and corrected gradient with method.shifting = 'fickian'
     (the particles shifted after the correction); 3D in benchmarks/gpu_check.sh's list, which the

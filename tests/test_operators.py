@@ -383,3 +383,87 @@ def test_corrected_divergence_is_exact_for_a_linear_field_beside_a_wall(dim):
         r = pts[:, nbr] - pts[:, i:i + 1]
         paper = dim / n0 * np.sum(((vel[:, nbr] - vel[:, i:i + 1]) * r).sum(axis=0) / d[nbr] ** 2 * w)
         assert abs(paper - exact) > 0.05 * abs(exact)  # the paper's divergence is off here
+
+
+def _sliding_block_state():
+    """A 2D block 20 steps after its release in a tank (a disordered, moving state, fluid sliding
+    along the floor and leaving the back wall), stopped just after the PPE's assembly."""
+    case = validate({
+        "case": {"dimension": 2, "spacing": 0.01},
+        "time": {"dt": 0.0005, "end_time": 0.05},
+        "tank": {"inner_min": [0.0, 0.0], "inner_max": [0.2, 0.2]},
+        "fluid": [{"min": [0.0, 0.0], "max": [0.08, 0.12]}],
+    })
+    return ppe_state(case, 20)
+
+
+def _pairs(sim):
+    """Every particle's neighbours within re as (i, j, r_ij) in NumPy, ghosts left out."""
+    from mpsflow.particles import GHOST
+
+    s, p, pm = sim.state, sim.particles, sim.params
+    pos = s.pos_star[:pm.dim]
+    d = pos[:, None, :] - pos[:, :, None]  # d[:, i, j] = r_j - r_i
+    r = np.sqrt((d ** 2).sum(axis=0))
+    near = (r < pm.re_n) & (r > 0.0) & (p.ptype[None, :] != GHOST) & (p.ptype[:, None] != GHOST)
+    return d, r, near
+
+
+def test_the_bulk_source_drops_the_density_term_beside_the_walls():
+    """method.source = 'mixed_bulk' (docs/method.md eq. 45): the same row as the mixed source (13)
+    but with γ_i = 0 at wall particles and at fluid particles with a wall particle within re; the
+    same elsewhere — against (13) written out here."""
+    from mpsflow.particles import WALL
+
+    sim = _sliding_block_state()
+    s, p, pm = sim.state, sim.particles, sim.params
+    b_mixed = s.b.copy()
+    pm.source_form = 2
+    sim.assemble_pressure_equation()
+    b_bulk = s.b.copy()
+    _, _, near = _pairs(sim)
+    beside = (p.ptype == WALL) | (near & (p.ptype[None, :] == WALL)).any(axis=1)
+    rows = (s.bc == INNER) & (p.free_surface == 0)
+    density = pm.gamma * pm.rho / pm.dt ** 2 * (p.number_density - pm.consts.n0) / pm.consts.n0
+    expect = np.where(beside, b_mixed - density, b_mixed)
+    assert (rows & beside & (p.ptype == FLUID)).sum() > 10 and (rows & (p.ptype == WALL)).sum() > 10
+    assert (rows & ~beside).sum() > 30
+    assert np.abs(density[rows & beside]).max() > 1e-3 * np.abs(b_mixed[rows]).max()  # the term is not nil there
+    np.testing.assert_allclose(b_bulk[rows], expect[rows], rtol=1e-12, atol=1e-9 * np.abs(b_mixed[rows]).max())
+
+
+def test_the_all_neighbour_corrected_divergence_against_its_definition():
+    """method.divergence = 'corrected_all': at a fluid particle the divergence of eq. (44) (the
+    corrective matrix and the sum over every neighbour, the walls at their own velocity), at a wall
+    particle (26) over the fluid neighbours — against both written out here; the fallback to (16)
+    where the neighbours do not span the space (the smallest eigenvalue of C⁻¹ below 0.1/D)."""
+    from mpsflow.operators import weight
+    from mpsflow.particles import WALL
+
+    sim = _sliding_block_state()
+    s, p, pm = sim.state, sim.particles, sim.params
+    b_paper = s.b.copy()
+    pm.divergence_form = 4
+    sim.assemble_pressure_equation()
+    d, r, near = _pairs(sim)
+    vel = s.vel_star[:pm.dim]
+    dv = vel[:, None, :] - vel[:, :, None]
+    w = np.vectorize(lambda x: weight(x, pm.re_n))(r) * near
+    density = pm.gamma * pm.rho / pm.dt ** 2 * (p.number_density - pm.consts.n0) / pm.consts.n0
+    rows = (s.bc == INNER) & (p.free_surface == 0)
+    checked = {FLUID: 0, WALL: 0}
+    for i in np.flatnonzero(rows & ((p.ptype == FLUID) | (p.ptype == WALL))):
+        js = near[i] if p.ptype[i] == FLUID else near[i] & (p.ptype == FLUID)
+        f = w[i, js] / r[i, js] ** 2
+        B = (d[:, i, js] * f) @ d[:, i, js].T / pm.consts.n0
+        paper_div = pm.d_over_n0 * (np.einsum("kj,kj->j", dv[:, i, near[i]], d[:, i, near[i]]) * w[i, near[i]]
+                                    / r[i, near[i]] ** 2).sum()
+        if np.linalg.eigvalsh(B).min() < 0.1 / pm.dim:
+            div = paper_div
+        else:
+            div = (np.einsum("kj,kj->j", dv[:, i, js], np.linalg.solve(B, d[:, i, js])) * f).sum() / pm.consts.n0
+            checked[p.ptype[i]] += 1
+        expect = -(1.0 - pm.gamma) * pm.rho / pm.dt * div + density[i]
+        assert s.b[i] == pytest.approx(expect, rel=1e-9, abs=1e-9 * np.abs(b_paper[rows]).max()), i
+    assert checked[FLUID] > 50 and checked[WALL] > 10
+    assert np.abs(s.b[rows] - b_paper[rows]).max() > 1e-3 * np.abs(b_paper[rows]).max()  # it differs from (16)

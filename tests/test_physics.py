@@ -181,3 +181,32 @@ def test_the_corrected_divergence_at_the_walls_keeps_the_push_and_the_still_tank
     print(f"push {rel:+.4f}; still tank error {still['error']:.4f}, displacement {still['displacement'].max():.2f} l0")
     assert abs(rel) <= 0.02 and r["error"] <= 0.01
     assert still["error"] <= 0.03 and still["displacement"].max() <= 0.5 and still["lost"] == 0
+
+
+def _push(cases_dir, divisions, ov):
+    r = column_onset_run(load_case(cases_dir / "dambreak_2d.toml", spacing=0.15 / divisions, overrides=ov), 0.002, 0.008)
+    return r["mean_later"][0] / r["mean_exact"][0] - 1.0, r
+
+
+PUSH_CURE = ['method.divergence="corrected_all"', 'method.source="mixed_bulk"']
+
+
+def test_the_push_cure_with_the_bulk_source_keeps_the_push_and_the_still_tank(cases_dir):
+    """method.divergence = 'corrected_all' with method.source = 'mixed_bulk' (eqs. 44, 45): the push
+    at 8 ms within 2 % at a/30 (issue 19; measured +0.4 %, the paper's −5.3 %), and the shipped
+    still tank (close-packed) within 3 % of hydrostatic with every particle within 0.5 l0 (measured
+    2.0 %, 0.41 l0; docs/pressure/remedies.md, variant call+mb)."""
+    rel, r = _push(cases_dir, 30, PUSH_CURE)
+    still = hydrostatic_run(load_case(cases_dir / "hydrostatic_2d.toml", overrides=PUSH_CURE))
+    print(f"push {rel:+.4f}; still tank error {still['error']:.4f}, displacement {still['displacement'].max():.2f} l0")
+    assert abs(rel) <= 0.02 and r["error"] <= 0.01
+    assert still["error"] <= 0.03 and still["displacement"].max() <= 0.5 and still["lost"] == 0
+
+
+@pytest.mark.xfail(strict=True, reason="issue 19's push target at a/60 (within 2 %) is not met: measured -2.5 % "
+                                       "with corrected_all + mixed_bulk (the paper's -15.9 %)")
+def test_the_push_at_a60_within_two_percent(cases_dir):
+    """Issue 19's target at the finer spacing: the push at 8 ms within 2 % at a/60."""
+    rel, _ = _push(cases_dir, 60, PUSH_CURE)
+    print(f"push at a/60 {rel:+.4f}")
+    assert abs(rel) <= 0.02

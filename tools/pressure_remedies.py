@@ -65,6 +65,15 @@ VARIANTS = {
     "cdiv+g0": ['method.divergence="corrected"', "method.gamma=0.0"],
     "cwall": ['method.divergence="corrected_walls"'],
     "cwall+g0": ['method.divergence="corrected_walls"', "method.gamma=0.0"],
+    "call": ['method.divergence="corrected_all"'],
+    "call+g0": ['method.divergence="corrected_all"', "method.gamma=0.0"],
+    "cwall+ecs": ['method.divergence="corrected_walls"', 'method.source="ecs"'],
+    "call+ecs": ['method.divergence="corrected_all"', 'method.source="ecs"'],
+    "cdiv+ecs": ['method.divergence="corrected"', 'method.source="ecs"'],
+    "mb": ['method.source="mixed_bulk"'],
+    "cwall+mb": ['method.divergence="corrected_walls"', 'method.source="mixed_bulk"'],
+    "call+mb": ['method.divergence="corrected_all"', 'method.source="mixed_bulk"'],
+    "cdiv+mb": ['method.divergence="corrected"', 'method.source="mixed_bulk"'],
     "paper-noclip": ["method.clip_negative_pressure=false"],
     "paper-nocollision": ["method.collision=false"],
 }
@@ -310,7 +319,10 @@ def write_doc(results: dict) -> None:
              "stabilisation (40) (`ds0.9`: d = 0.9 l0; else 0.8 l0), `memory0.8` the paper's gradient with "
              "its P_i term from the filtered pressure (41), α = 0.8, `paper-noclip` the paper's scheme with "
              "negative pressures kept (`method.clip_negative_pressure = false`), `paper-nocollision` without "
-             "the collision model. "
+             "the collision model; `cdiv` the corrected divergence (26) (`method.divergence = \"corrected\"`), "
+             "`cwall` (26) at the wall particles only (`\"corrected_walls\"`), `call` (26) at the walls and "
+             "(44) at the fluid (`\"corrected_all\"`), `mb` the source (45) (`method.source = \"mixed_bulk\"`), "
+             "`g0` γ = 0 (`g0.003`: γ = 0.003). "
              f"Noise: eq. (36), a {WINDOW * 1e3:g} ms window, the probe sampled every step, from the "
              "front's arrival at the end wall to the end, and (Lobovský) from the end of the first impact "
              "(1 t* after the arrival) to the end; the target is ≤ 0.05. Peaks: the largest "

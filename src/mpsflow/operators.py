@@ -242,9 +242,9 @@ def laplacian_weight(r, re, dim):
 
 
 @register_jitable
-def corrective_matrix(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim, walls_too):
+def corrective_matrix(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim, walls_too, dummies_too=False):
     """docs/method.md eq. (27): C_i = [(1/n0) Σ_j W r_ij ⊗ r_ij / r²]⁻¹ over the fluid neighbours
-    (and the wall neighbours, ``walls_too``). Returns (ok, cxx, cxy, cxz, cyy, cyz, czz); ok is
+    (and the wall neighbours, ``walls_too``, and the dummies, ``dummies_too``: eq. 44). Returns (ok, cxx, cxy, cxz, cyy, cyz, czz); ok is
     False where those neighbours do not span the space (an eigenvalue of C_i⁻¹ below a tenth of
     the full lattice's 1/D: a thin sheet, a lone particle)."""
     xi = pos[0, i]
@@ -260,7 +260,7 @@ def corrective_matrix(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re, n0, d
     for k in range(nbr_count[i]):
         j = nbr[base + k * stride]
         t = ptype[j]
-        if t != FLUID and not (walls_too and t == WALL):
+        if t != FLUID and not (walls_too and t == WALL) and not (dummies_too and t == DUMMY):
             continue
         rx = pos[0, j] - xi
         ry = pos[1, j] - yi
@@ -301,13 +301,14 @@ def corrective_matrix(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re, n0, d
 
 
 @register_jitable
-def corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim):
+def corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim, all_neighbours=False):
     """docs/method.md eqs. (26), (27): <div V>_i = (1/n0) Σ_j (V_j - V_i)·(C_i r_ij) W / r², over the
     fluid neighbours j: exact for a linear velocity field whatever the neighbourhood (a wall
-    particle's one-sided one, the face column's half-empty one). Returns (ok, div); where ok is
-    False (:func:`corrective_matrix`) the caller keeps the paper's divergence."""
+    particle's one-sided one, the face column's half-empty one); ``all_neighbours``: eq. (44), the
+    sum and C_i over every neighbour, the walls and dummies at their own velocity. Returns (ok, div);
+    where ok is False (:func:`corrective_matrix`) the caller keeps the paper's divergence."""
     ok, cxx, cxy, cxz, cyy, cyz, czz = corrective_matrix(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re, n0,
-                                                         dim, False)
+                                                         dim, all_neighbours, all_neighbours)
     if not ok:
         return False, 0.0
     xi = pos[0, i]
@@ -320,7 +321,7 @@ def corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, r
     base = nbr_base[i]
     for k in range(nbr_count[i]):
         j = nbr[base + k * stride]
-        if ptype[j] != FLUID:
+        if ptype[j] == GHOST or (ptype[j] != FLUID and not all_neighbours):
             continue
         rx = pos[0, j] - xi
         ry = pos[1, j] - yi
@@ -345,9 +346,12 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
     <div V>_i = (D/n0) Σ (V_j - V_i)·(r_j - r_i) / |r_j - r_i|² W(re) over all neighbours.
     ``div_form`` 1 (``method.divergence = "corrected"``): the divergence of eqs. (26), (27) where
     the fluid neighbours span the space, else the paper's; 3 (``"corrected_walls"``): the same at
-    the wall particles only; 2 (``"hs"``): eq. (31), the time derivative of the number density
+    the wall particles only; 4 (``"corrected_all"``): that at the wall particles and eq. (44) at the
+    fluid; 2 (``"hs"``): eq. (31), the time derivative of the number density
     (Khayyer & Gotoh 2009). ``src_form`` 1 (``method.source =
-    "ecs"``): eq. (32), the error-compensating source (Khayyer & Gotoh 2011) instead of γ.
+    "ecs"``): eq. (32), the error-compensating source (Khayyer & Gotoh 2011) instead of γ; 2
+    (``"mixed_bulk"``): eq. (45), (13) with the density term only at fluid particles with no wall
+    particle within re.
     Matrix (docs/method.md eq. 6): A_ii = c Σ_j W_ij(re_lap) over fluid and wall neighbours, A_ij = -c W_ij
     for inner j (surface neighbours have P = 0 and drop out), c = 2D/(n0 λ), written at the
     addresses of i's neighbour entries; ``lap_form`` 1 (``method.laplacian = "hl"``): the
@@ -374,6 +378,7 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
     count = 0
     diag = 0.0
     present = 0.0  # Σ W(re_lap) over all neighbours (surface unknowns only)
+    beside_wall = False  # a wall neighbour within re (src_form 2)
     for k in range(nbr_count[i]):
         j = nbr[base + k * stride]
         if ptype[j] == GHOST:
@@ -387,6 +392,8 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
         if w > 0.0:
             uv = (vel[0, j] - ui) * rx + (vel[1, j] - vi) * ry + (vel[2, j] - wi) * rz
             div += uv / r2 * w
+            if src_form == 2 and ptype[j] == WALL:
+                beside_wall = True
             if div_form == 2:
                 rate += weight_slope(r, re) * uv / r
         if bc[j] == EXCLUDED and not surf:
@@ -406,8 +413,12 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
                 val[base + count * stride] = -a
                 count += 1
     div *= d_over_n0
-    if div_form == 1 or (div_form == 3 and ptype[i] == WALL):
+    if div_form == 1 or ((div_form == 3 or div_form == 4) and ptype[i] == WALL):
         ok, dc = corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim)
+        if ok:
+            div = dc
+    elif div_form == 4:
+        ok, dc = corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim, True)
         if ok:
             div = dc
     elif div_form == 2:
@@ -416,7 +427,8 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
         dev = (ndens[i] - n0) / n0
         b = -rho / dt * (1.0 + abs(dev)) * div + rho / (dt * dt) * abs(dt * div) * dev
     else:
-        b = -(1.0 - gamma) * rho / dt * div + gamma * rho / (dt * dt) * (ndens[i] - n0) / n0
+        g = 0.0 if src_form == 2 and (ptype[i] == WALL or beside_wall) else gamma
+        b = -(1.0 - gamma) * rho / dt * div + g * rho / (dt * dt) * (ndens[i] - n0) / n0
     if surf:
         b = 0.0
         if present < n0_lap:

@@ -78,8 +78,8 @@ class Parameters:
     solver: str = "mg_cg"  # mg_cg, jacobi_cg or cg
     mg_particle_level: str = "additive"  # additive or v_cycle (solver mg_cg)
     solve_surface: bool = False  # method.free_surface = "mirror": surface particles' pressure solved
-    divergence_form: int = 0  # PPE source: 0 the paper's divergence (16); 1 corrected, eqs. (26), (27); 2 HS, (31); 3 (26) at walls only
-    source_form: int = 0  # PPE source: 0 mixed, eq. (13); 1 error-compensating, eq. (32)
+    divergence_form: int = 0  # PPE source: 0 the paper's divergence (16); 1 corrected, eqs. (26), (27); 2 HS, (31); 3 (26) at walls only; 4 (26) at walls, (44) at the fluid
+    source_form: int = 0  # PPE source: 0 mixed, eq. (13); 1 error-compensating, eq. (32); 2 mixed in the bulk, eq. (45)
     laplacian_form: int = 0  # PPE matrix: 0 the paper's Laplacian (6); 1 higher-order, eq. (33)
     shifting: bool = False  # method.shifting = "fickian": eqs. (37), (38) after the correction
     shifting_coef: float = 0.0  # A l0 dt of eq. (37) [m s]
@@ -149,8 +149,8 @@ class Parameters:
             gradient_form=GRADIENTS.index(m["pressure_gradient"]),
             matrix_dtype=m["matrix_precision"], solver=m["solver"],
             mg_particle_level=m["multigrid_particle_level"], solve_surface=m["free_surface"] == "mirror",
-            divergence_form=("paper", "corrected", "hs", "corrected_walls").index(m["divergence"]),
-            source_form=("mixed", "ecs").index(m["source"]), laplacian_form=("paper", "hl").index(m["laplacian"]),
+            divergence_form=("paper", "corrected", "hs", "corrected_walls", "corrected_all").index(m["divergence"]),
+            source_form=("mixed", "ecs", "mixed_bulk").index(m["source"]), laplacian_form=("paper", "hl").index(m["laplacian"]),
             shifting=m["shifting"] == "fickian", shifting_coef=m["shifting_coefficient"] * l0 * case.time["dt"],
             shifting_cap=m["shifting_cap"] * l0,
             ds_dist=m["ds_distance"] * l0 if m["dynamic_stabilisation"] else 0.0,

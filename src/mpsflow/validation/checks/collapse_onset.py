@@ -36,13 +36,19 @@ def collapse_onset(suite) -> dict:
     for n, r in zip(s["divisions"], runs):
         metrics.append(metric(f"mean x-acceleration at t = {r['t_later'] * 1e3:.0f} ms ÷ its t = 0+ value − 1, "
                               f"l0 = a/{n:g}", r["mean_later"][0] / r["mean_exact"][0] - 1.0, ""))
-    # the push after the start (docs/method.md, "The push after the start"): the paper's scheme and
-    # the corrected divergence of the PPE source (eqs. 26, 27), judged at the spacings
+    # the push after the start (docs/method.md, "The push after the start"): this report's scheme, the
+    # corrected divergence of the PPE source (eqs. 26, 27), judged at the spacings, and the cure
+    # that keeps still water (eqs. 44, 45), reported; each on top of the report's own settings
+    own = ("the paper's scheme" if suite.scheme == "paper" and not suite.method else
+           "this report's settings (" + ", ".join(([f"method.scheme = {suite.scheme!r}"] if suite.scheme != "paper"
+                                                   else []) + list(suite.method)) + ")")
     for n in s["push_divisions"]:
-        for label, ov, tol in (("the paper's scheme", [], None),
+        for label, ov, tol in ((own, [], None),
                                ("method.divergence = 'corrected', γ = 0.01", ['method.divergence="corrected"'], None),
                                ("method.divergence = 'corrected', γ = 0", ['method.divergence="corrected"',
-                                                                            "method.gamma=0.0"], 0.02)):
+                                                                            "method.gamma=0.0"], 0.02),
+                               ("method.divergence = 'corrected_all', method.source = 'mixed_bulk'",
+                                ['method.divergence="corrected_all"', 'method.source="mixed_bulk"'], None)):
             q = column_onset_run(suite.case("dambreak_2d", spacing=a / n, overrides=ov), s["t"], s["t_later"],
                                  check=check_stability, device=suite.device, precision=suite.precision)
             rel = q["mean_later"][0] / q["mean_exact"][0] - 1.0
@@ -130,5 +136,8 @@ def collapse_onset(suite) -> dict:
                      "and for the option method.divergence = 'corrected' (a corrective-matrix divergence over the "
                      "fluid neighbours, docs/method.md eqs. 26, 27), with the paper's γ = 0.01 and with γ = 0 "
                      "(the density part of the source, γ (ρ/Δt²)(n* − n0)/n0, acts on the lattice's number-density "
-                     "deficit at walls and face, which grows in weight as Δt shrinks); the last is judged against "
-                     "the issue's 2 %."}
+                     "deficit at walls and face, which grows in weight as Δt shrinks); the γ = 0 line is judged against "
+                     "the issue's 2 %, though that option cannot keep the still tank still (docs/method.md). The "
+                     "'corrected_all' line is the cure that does (eqs. 44, 45: (26) over every neighbour at the fluid, "
+                     "the density term only away from the walls), reported. Every line runs on top of the "
+                     "report's own settings."}
