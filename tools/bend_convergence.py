@@ -115,6 +115,31 @@ def figure(results, path: Path) -> None:
     fig.savefig(path, dpi=80)
 
 
+CONVERGED_S = 0.1  # issue 19 item 4: the arrival at the bend wall changes by at most this between the two finest
+
+
+def convergence_lines(results) -> list[str]:
+    """The paper variant's arrivals from spacing to spacing, and issue 19's verdict on the two finest."""
+    rows = sorted((r for r in results if r["variant"] == "paper"), key=lambda r: -r["l0"])
+    out = []
+    for key, what in (("A1_arrival_s", "the bend wall (A1)"), ("x4_arrival_s", "the gauge at x = 4 m")):
+        pts = [(r["l0"], r[key]) for r in rows if r[key] is not None]
+        if len(pts) < 2:
+            continue
+        steps = ", ".join(f"{(b - a):+.3f} s from {l0a * 100:g} to {l0b * 100:g} cm"
+                          for (l0a, a), (l0b, b) in zip(pts, pts[1:]))
+        out.append(f"- Arrival at {what}, the paper's scheme: {steps}.")
+    a1 = [(r["l0"], r["A1_arrival_s"]) for r in rows if r["A1_arrival_s"] is not None]
+    if len(a1) >= 2:
+        (l0a, ta), (l0b, tb) = a1[-2], a1[-1]
+        verdict = "converged" if abs(tb - ta) <= CONVERGED_S else "not converged"
+        out.append(f"- Issue 19's target (the arrival at the bend wall changes by ≤ {CONVERGED_S:g} s between the two "
+                   f"finest spacings run): {abs(tb - ta):.3f} s between {l0a * 100:g} and {l0b * 100:g} cm: **{verdict}**. "
+                   f"At {l0b * 100:g} cm the front reaches the bend wall at {tb:.2f} s, {tb - 3.0:+.2f} s from the "
+                   "paper's reading of about 3 s.")
+    return out + ([""] if out else [])
+
+
 def markdown(doc) -> str:
     m = doc["machine"]
     lines = ["# The bend's front against the spacing (`cases/bend/h058.toml`)", "",
@@ -129,6 +154,7 @@ def markdown(doc) -> str:
         lines.append(f"| {r['l0'] * 100:g} cm | {r['variant']} | {r['particles']:,} | {r['dt']:.3g} | {r['sim_time']:.2f} | "
                      f"{f(r['A1_arrival_s'])} | {f(r['x4_arrival_s'])} | {r['wall_time_s'] / 60:.1f} ({r['threads']}) |")
     lines += ["", "![centreline free surface at 3 s](convergence_profiles.png)", ""]
+    lines += convergence_lines(doc["results"])
     have = {round(r["l0"], 4) for r in doc["results"]}
     missing = [l0 for l0 in ISSUE_SPACINGS if round(l0, 4) not in have]
     if missing:

@@ -155,6 +155,7 @@ def performance_current() -> str:
         out += ["", f"Head ÷ base: {ab['ratio_head_over_base']:.3f}."]
 
     out += _pressure_models()
+    out += _probe_cost()
     out += _geometry_and_files()
     gpu = sorted(RESULTS.glob("gpu_*.json"))
     out += ["", "### GPU", ""]
@@ -182,6 +183,20 @@ def _pressure_models() -> list[str]:
         out.append(f"| {v} | {reps} | **{_g(r['median_us'])}** | {r['ratio_to_paper']:.2f} | "
                    f"{_g(r['median_ppe_iterations'])} |")
     return out
+
+
+def _probe_cost() -> list[str]:
+    """One probe row (every pressure probe and level gauge, computed where the particles are) against one step."""
+    path = RESULTS / "probe_cost.json"
+    if not path.exists():
+        return []
+    pc = _load(path)
+    return ["", f"### Probes sampled every step (`{pc['command']}`)", "",
+            f"{_provenance(pc)}. `{_rel(pc['case'])}` at l0 = {pc['l0']:g} m, {pc['particles']:,} particles, "
+            f"{pc['threads']} threads; {pc['pressure_probes']} pressure probes and {pc['level_gauges']} level gauges; "
+            f"{pc['warmup']} warm-up steps, then {pc['steps']} steps each followed by one probe row, both timed.", "",
+            "| step, median [s] | probe row, median [s] | row ÷ step |", "|---|---|---|",
+            f"| {pc['step_s_median']:.4f} | {pc['probe_row_s_median']:.4f} | **{pc['row_over_step']:.3f}** |"]
 
 
 def _geometry_and_files() -> list[str]:
