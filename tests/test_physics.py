@@ -201,6 +201,13 @@ def test_the_push_cure_with_the_bulk_source_keeps_the_push_and_the_still_tank(ca
     print(f"push {rel:+.4f}; still tank error {still['error']:.4f}, displacement {still['displacement'].max():.2f} l0")
     assert abs(rel) <= 0.02 and r["error"] <= 0.01
     assert still["error"] <= 0.03 and still["displacement"].max() <= 0.5 and still["lost"] == 0
+    # at a/60 each half of the cure counts (measured −2.5 %; eq. 44 with the mixed source −7.2 %,
+    # (26) at the walls with eq. 45 −4.3 %), which a/30 alone does not show
+    fine, _ = _push(cases_dir, 60, PUSH_CURE)
+    halves = [_push(cases_dir, 60, ov)[0] for ov in (PUSH_CURE[:1], ['method.divergence="corrected_walls"',
+                                                                      PUSH_CURE[1]])]
+    print(f"push at a/60: {fine:+.4f}; without eq. 45 {halves[0]:+.4f}, without eq. 44 {halves[1]:+.4f}")
+    assert all(abs(fine) < abs(h) for h in halves)
 
 
 @pytest.mark.xfail(strict=True, reason="issue 19's push target at a/60 (within 2 %) is not met: measured -2.5 % "

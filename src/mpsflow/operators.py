@@ -244,9 +244,9 @@ def laplacian_weight(r, re, dim):
 @register_jitable
 def corrective_matrix(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim, walls_too, dummies_too=False):
     """docs/method.md eq. (27): C_i = [(1/n0) Σ_j W r_ij ⊗ r_ij / r²]⁻¹ over the fluid neighbours
-    (and the wall neighbours, ``walls_too``, and the dummies, ``dummies_too``: eq. 44). Returns (ok, cxx, cxy, cxz, cyy, cyz, czz); ok is
-    False where those neighbours do not span the space (an eigenvalue of C_i⁻¹ below a tenth of
-    the full lattice's 1/D: a thin sheet, a lone particle)."""
+    (and the wall neighbours, ``walls_too``, and the dummies, ``dummies_too``: eq. 44). Returns
+    (ok, cxx, cxy, cxz, cyy, cyz, czz); ok is False where those neighbours do not span the space (an
+    eigenvalue of C_i⁻¹ below a tenth of the full lattice's 1/D: a thin sheet, a lone particle)."""
     xi = pos[0, i]
     yi = pos[1, i]
     zi = pos[2, i]
