@@ -477,6 +477,32 @@ def test_the_compressibility_term_adds_to_the_inner_rows_only():
     assert np.array_equal(s.val, val0)
 
 
+def test_the_bulk_viscosity_takes_the_remembered_pressure():
+    """method.bulk_viscosity = nu_b with method.sound_speed = c (docs/method.md eq. 52): the same
+    rows as (51) get 1/(dt (c² dt + nu_b)) on the diagonal and that times the remembered pressure
+    P~ (not the last pressure) in the source; after the solve P~ moves by w (P - P~),
+    w = c² dt / (c² dt + nu_b), on every particle."""
+    sim = _sliding_block_state()
+    s, p, pm = sim.state, sim.particles, sim.params
+    b0, diag0, val0 = s.b.copy(), s.diag.copy(), s.val.copy()
+    pm.sound_speed, pm.bulk_viscosity = 20.0, 0.3
+    alpha = 1.0 / (pm.dt * (400.0 * pm.dt + 0.3))
+    w = 400.0 * pm.dt / (400.0 * pm.dt + 0.3)
+    assert pm.compressibility == pytest.approx(alpha) and pm.bulk_relaxation == pytest.approx(w)
+    p.pressure_memory[:] = 0.5 * p.pressure + 7.0  # a remembered pressure unlike the last one
+    sim.assemble_pressure_equation()
+    rows = (s.bc == INNER) & (p.free_surface == 0)
+    assert rows.sum() > 50 and np.abs(p.pressure[rows]).max() > 100.0
+    np.testing.assert_allclose(s.diag[rows], diag0[rows] + alpha, rtol=1e-12)
+    np.testing.assert_allclose(s.b[rows], b0[rows] + alpha * p.pressure_memory[rows], rtol=1e-12,
+                               atol=1e-9 * np.abs(b0[rows]).max())
+    assert np.array_equal(s.diag[~rows], diag0[~rows]) and np.array_equal(s.b[~rows], b0[~rows])
+    assert np.array_equal(s.val, val0)
+    before, solved = p.pressure_memory.copy(), p.pressure.copy()
+    sim.backend.relax_pressure_memory(s)
+    np.testing.assert_allclose(p.pressure_memory, before + w * (solved - before), rtol=1e-12, atol=1e-12)
+
+
 def test_the_all_neighbour_corrected_divergence_against_its_definition():
     """method.divergence = 'corrected_all': at a fluid particle the divergence of eq. (44) (the
     corrective matrix and the sum over every neighbour, the walls at their own velocity), at a wall

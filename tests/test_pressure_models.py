@@ -190,22 +190,93 @@ def test_scheme_sets_the_models_and_a_given_key_wins():
         load_case(CASES / "dambreak_2d.toml", overrides=['method.scheme="best"'])
 
 
-@pytest.mark.parametrize("scheme", ["shifted", "filtered", "sound_speed=20"])
+@pytest.mark.parametrize("scheme", ["shifted", "filtered", "sound_speed=20", "sound_speed=20,bulk_viscosity=1.0"])
 def test_the_schemes_keep_the_still_tank_hydrostatic(scheme):
-    """method.scheme = 'shifted' and 'filtered', and method.sound_speed = 20 m/s, on the shipped 2D
-    still tank for 0.3 s: the mean pressure error of the particles deeper than 3 l0 within 1 % of
-    ρ g (H - z) (issue 18: no loss on hydrostatics), and no particle moves more than 0.5 l0 (a
-    particle at rest does not shift, eq. 37; a steady pressure reaches (41)'s P_i term whole; where
-    P does not change, eq. 51's term vanishes)."""
+    """method.scheme = 'shifted' and 'filtered', method.sound_speed = 20 m/s, alone and with
+    method.bulk_viscosity = 1 m²/s, on the shipped 2D still tank for 0.3 s: the mean pressure error
+    of the particles deeper than 3 l0 within 1 % of ρ g (H - z) (issue 18: no loss on
+    hydrostatics), and no particle moves more than 0.5 l0 (a particle at rest does not shift,
+    eq. 37; a steady pressure reaches (41)'s P_i term whole; where P does not change, the terms of
+    eqs. 51 and 52 vanish)."""
     from mpsflow.validation.analysis import hydrostatic_run
 
-    key = f"method.{scheme}" if "=" in scheme else f'method.scheme="{scheme}"'
-    case = load_case(CASES / "hydrostatic_2d.toml", overrides=[key])
+    keys = [f"method.{k}" for k in scheme.split(",")] if "=" in scheme else [f'method.scheme="{scheme}"']
+    case = load_case(CASES / "hydrostatic_2d.toml", overrides=keys)
     r = hydrostatic_run(case, t_end=0.3, t_avg=0.05)
     print(f"{scheme} still tank: error {r['error']:.4f}, largest displacement {r['displacement'].max():.3f} l0")
     assert r["error"] < 0.01
     assert r["displacement"].max() < 0.5
     assert r["lost"] == 0
+
+
+def _ringing_tank(bulk_viscosity: float):
+    """The shipped 2D still tank (H = 0.25 m) with c = 20 m/s, started with P = 0 instead of the
+    hydrostatic pressure: the water column falls onto its own compression and rings at its
+    acoustic period about 4 H / c. Returns (t, p_bottom / ρ g H) over 0.3 s, every step."""
+    from mpsflow.probes import Probes
+
+    keys = ["method.sound_speed=20.0", "time.end_time=0.3"]
+    if bulk_viscosity > 0.0:
+        keys.append(f"method.bulk_viscosity={bulk_viscosity!r}")
+    case = load_case(CASES / "hydrostatic_2d.toml", overrides=keys)
+    sim = make_simulation(case, "cpu", "float64")
+    sim.particles.pressure[:] = 0.0
+    sim.particles.pressure_memory[:] = 0.0
+    probes = Probes(case, sim.params.consts.n0)
+    t, p = [], []
+    while sim.time < 0.3 - 0.5 * sim.params.dt:
+        sim.step()
+        t.append(sim.time)
+        p.append(probes.sample(sim.fetch())[0] / (1000.0 * 9.81 * 0.25))
+    return np.array(t), np.array(p)
+
+
+def _ringing_decay(t, p) -> tuple[float, float]:
+    """(decay rate [1/s] of the swing's amplitude over its first four maxima, the mean period [s])."""
+    from scipy.signal import find_peaks
+
+    peaks, _ = find_peaks(p, distance=20)
+    peaks = peaks[:4]
+    assert len(peaks) == 4, "the tank must ring"
+    return -np.polyfit(t[peaks], np.log(p[peaks] - 1.0), 1)[0], float(np.diff(t[peaks]).mean())
+
+
+def test_the_bulk_viscosity_damps_the_ringing_of_the_artificial_sound():
+    """docs/method.md eq. (52): a water column started out of balance rings at its acoustic period
+    4 H / c (the depth's quarter wave, k = π / 2H); a bulk viscosity nu_b adds the decay rate
+    nu_b k² / 2 of a damped sound wave. Measured on the shipped still tank (c = 20 m/s, dt = 1 ms):
+    the period within 15 % of 4 H / c = 50 ms with and without it; the decay added by
+    nu_b = 1 m²/s between 0.5 and 1.2 times nu_b k² / 2 = 19.7 /s (measured 0.72: the particles'
+    Laplacian and the surface a spacing off the continuum's), and the column settles back to the
+    hydrostatic pressure. Break-checked: with (52)'s coefficient but the last pressure in place of
+    the remembered one the water is only stiffer (its period falls to 29 ms) and the test fails."""
+    t0, p0 = _ringing_tank(0.0)
+    t1, p1 = _ringing_tank(1.0)
+    rate0, period0 = _ringing_decay(t0, p0)
+    rate1, period1 = _ringing_decay(t1, p1)
+    k = np.pi / (2 * 0.25)
+    added = (rate1 - rate0) / (1.0 * k * k / 2.0)
+    print(f"period {period0 * 1e3:.1f} / {period1 * 1e3:.1f} ms, decay {rate0:.2f} / {rate1:.2f} 1/s, "
+          f"added ÷ nu_b k²/2 = {added:.2f}, late mean {p1[t1 > 0.2].mean():.3f}")
+    assert period0 == pytest.approx(4 * 0.25 / 20.0, rel=0.15)
+    assert period1 == pytest.approx(4 * 0.25 / 20.0, rel=0.15)
+    assert 0.5 <= added <= 1.2
+    assert p1[t1 > 0.2].mean() == pytest.approx(1.0, abs=0.03)  # the bottom probe sits l0 / 2 above the floor
+
+
+def test_the_bulk_viscosity_needs_the_sound_speed_and_not_the_memory():
+    """method.bulk_viscosity damps eq. (51)'s artificial sound and keeps the remembered pressure that
+    method.repulsion_memory keeps too: without a sound speed, or beside the memory, it is an error
+    naming the key."""
+    with pytest.raises(CaseError, match=r"\[method.bulk_viscosity\].*method.sound_speed"):
+        load_case(CASES / "dambreak_2d.toml", overrides=["method.bulk_viscosity=1.0"])
+    with pytest.raises(CaseError, match=r"\[method.bulk_viscosity\].*method.repulsion_memory"):
+        load_case(CASES / "dambreak_2d.toml", overrides=["method.bulk_viscosity=1.0", "method.sound_speed=20.0",
+                                                          "method.repulsion_memory=0.8"])
+    with pytest.raises(CaseError, match=r"method.bulk_viscosity"):
+        load_case(CASES / "dambreak_2d.toml", overrides=["method.bulk_viscosity=-1.0", "method.sound_speed=20.0"])
+    assert load_case(CASES / "dambreak_2d.toml", overrides=["method.bulk_viscosity=1.0", "method.sound_speed=20.0"]
+                     ).method["bulk_viscosity"] == 1.0
 
 
 # ---------------------------------------------------------------- the noise measure

@@ -104,6 +104,11 @@ VARIANTS = {
                     "method.sound_speed=40.0"],
     "wnc+mbs+memory0.8+c40": ['method.divergence="wall_normal_corrected"', 'method.source="mixed_bulk_surface"',
                               "method.repulsion_memory=0.8", "method.sound_speed=40.0"],
+    **{f"c{c}+bv{b}": [f"method.sound_speed={c}.0", f"method.bulk_viscosity={b}"]
+       for c in (20, 40, 80) for b in ("0.1", "0.3", "1", "3")},
+    "mirror": ['method.free_surface="mirror"'],
+    "c20+mirror": ["method.sound_speed=20.0", 'method.free_surface="mirror"'],
+    "c40+mirror": ["method.sound_speed=40.0", 'method.free_surface="mirror"'],
     "paper-noclip": ["method.clip_negative_pressure=false"],
     "paper-nocollision": ["method.collision=false"],
 }
@@ -167,6 +172,50 @@ def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVIS
                                 "band_position": (peak - lo) / (hi - lo), "noise": nz["noise"],
                                 "level_pa": nz["level"], **_alternation(TP / scale, P[name], t_arr / scale),
                                 **_after_impact(TP / scale, P[name], t_arr / scale)}
+    return out
+
+
+#: The probe radii of the ``radius`` task (l0): the probes' definition, then wider ones.
+RADII = (2.1, 3.0, 4.2, 6.0)
+#: The frequency bands [Hz] of the ``radius`` task's spectrum of p − p̄.
+BANDS = ((0.0, 100.0), (100.0, 200.0), (200.0, 400.0), (400.0, float("inf")))
+
+
+def _radius(variant: str, divisions: int = 30) -> dict:
+    """What the noise is made of: Lobovský H = 0.3 m at l0 = H/divisions sampled every step with
+    pressure probes of each radius in RADII at 30 and 80 mm; per probe the noise (36) from the end
+    of the first impact, and for the 2.1 l0 ones the share of p − p̄'s power (Hann window) in each
+    band of BANDS. A noise that wider probes do not take out is coherent over the wall, not the
+    particles' scatter; where its power lies tells what rings."""
+    from mpsflow.run import check_stability, make_simulation
+    from mpsflow.signals import moving_mean, pressure_noise
+    from mpsflow.validation.analysis import gate_dambreak_history
+    from mpsflow.validation.checks.lobovsky import END_WALL, IMPACT_WINDOW, X_GATE
+
+    H = 0.3
+    case = lobovsky_case(variant, 300, divisions)
+    case.pressure_probe = [{"name": f"z{z}_r{r:g}", "position": [END_WALL, z / 1000.0], "radius": r}
+                           for z in (30, 80) for r in RADII]
+    sim = make_simulation(case, "cpu", "float64")
+    out = {"l0": case.l0, "dt": case.time["dt"], "status": "done"}
+    scale = math.sqrt(9.81 / H)
+    try:
+        T, X, TP, P = gate_dambreak_history(sim, H, X_GATE, T_STAR_END / scale, check=lambda st: check_stability(sim, st))
+    except Exception as e:
+        return {**out, "status": f"unstable at t = {sim.time:.4g} s: {e}"}
+    t0 = (float(np.interp((END_WALL - X_GATE) / H - 0.5 * case.l0 / H, X, T)) + IMPACT_WINDOW) / scale
+    t = TP / scale
+    out["probes"] = {}
+    for name, p in P.items():
+        res = {"noise_after_impact": pressure_noise(t, p, WINDOW, t0=t0)["noise"]}
+        if name.endswith("_r2.1"):
+            mean = moving_mean(t, p, WINDOW)
+            keep = np.isfinite(mean) & (t >= t0)
+            r = (p - mean)[keep]
+            f = np.fft.rfftfreq(r.size, case.time["dt"])
+            power = np.abs(np.fft.rfft(r * np.hanning(r.size))) ** 2
+            res["band_share"] = [float(power[(f >= lo) & (f < hi)].sum() / power.sum()) for lo, hi in BANDS]
+        out["probes"][name] = res
     return out
 
 
@@ -347,7 +396,7 @@ TASKS = {"lobovsky": _lobovsky, "push": _push, "still": _still, "still_square": 
          "noise_h300_30": lambda v: _lobovsky(v, 300, 30, sensors=True),
          "noise_h300_90": lambda v: _lobovsky(v, 300, 90, sensors=True),
          "dambreak_3d": _dambreak_3d, "bend": _bend, "stability_a60": lambda v: _stability(v, 60),
-         "stability_a90": lambda v: _stability(v, 90)}
+         "stability_a90": lambda v: _stability(v, 90), "radius": _radius}
 
 
 def _job(task: str, variant: str) -> tuple[str, str, dict]:
@@ -535,6 +584,30 @@ def write_doc(results: dict) -> None:
                     s_ = r["sensors"]
                     cells.append(f"{_fmt(s_['P3_30mm'].get('noise_after_impact'))} / {_fmt(s_['P4_80mm'].get('noise_after_impact'))}")
             lines.append(f"| {v} | " + " | ".join(cells) + " |")
+        lines.append("")
+    rad = results.get("radius", {})
+    if rad:
+        any_ = next(iter(rad.values()))
+        band_names = [f"{lo:g}–{hi:g} Hz" if hi != float("inf") else f"> {lo:g} Hz" for lo, hi in BANDS]
+        lines += ["## What the noise is made of: Lobovský H = 0.3 m at l0 = H/30, probes of four radii", "",
+                  f"l0 = {_fmt(any_.get('l0', float('nan')) * 1e3, '{:g}')} mm, dt = {_fmt(any_.get('dt'), '{:g}')} s, "
+                  "every step. The noise (36) after the first impact at the 30 and 80 mm sensors with probes of "
+                  "radius " + ", ".join(f"{r:g}" for r in RADII) + " l0 (2.1 l0 is the probes' definition; the wider "
+                  "ones are a diagnosis, not a remedy: issue 18 keeps the definition). A noise that the wider "
+                  "probes do not take out is coherent over the wall, not the particles' scatter. Then the share "
+                  "of p − p̄'s power (2.1 l0, Hann window) in each band: the 10 ms mean passes part of what lies "
+                  "below 100 Hz, so ringing there still counts.", "",
+                  "| variant | status | 30 mm: noise at " + " / ".join(f"{r:g}" for r in RADII) + " l0 | 80 mm: noise at "
+                  + " / ".join(f"{r:g}" for r in RADII) + " l0 | 30 mm: power " + " / ".join(band_names) + " | wall [s] |",
+                  "|---|---|---|---|---|---|"]
+        for v, r in rad.items():
+            if _unfinished(v, r, 3):
+                lines.append(_unfinished(v, r, 3))
+                continue
+            pr = r["probes"]
+            cells = [" / ".join(_fmt(pr[f"z{z}_r{x:g}"]["noise_after_impact"]) for x in RADII) for z in (30, 80)]
+            cells.append(" / ".join(_fmt(b, "{:.0%}") for b in pr["z30_r2.1"]["band_share"]))
+            lines.append(f"| {v} | done | " + " | ".join(cells) + f" | {_fmt(r.get('wall_s'), '{:.0f}')} |")
         lines.append("")
     stab = {n: results.get(f"stability_a{n}", {}) for n in (60, 90)}
     if any(stab.values()):

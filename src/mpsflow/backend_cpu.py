@@ -490,6 +490,13 @@ class SymmetricPcgKernels(PcgKernels):
 
 
 @njit(parallel=True, cache=True)
+def relax_memory(pressure, memory, w):
+    """docs/method.md eq. (52) on every particle (:func:`operators.relax_memory`)."""
+    for i in prange(pressure.shape[0]):
+        op.relax_memory(i, pressure, memory, w)
+
+
+@njit(parallel=True, cache=True)
 def clip_and_zero(pressure, bc, clip):
     """P = 0 off the unknowns (surface, dummy, lost); optionally P = max(P, 0)."""
     for i in prange(pressure.shape[0]):

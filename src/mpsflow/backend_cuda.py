@@ -247,6 +247,13 @@ def k_ppe_system(pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, 
 
 
 @cuda.jit
+def k_relax_memory(pressure, memory, w):
+    i = cuda.grid(1)
+    if i < pressure.shape[0]:
+        op.relax_memory(i, pressure, memory, w)
+
+
+@cuda.jit
 def k_clip_and_zero(pressure, bc, clip):
     i = cuda.grid(1)
     if i < pressure.shape[0]:
@@ -889,7 +896,8 @@ class CudaBackend:
         k_ppe_system[_blocks(s.n), TPB](s.pos_star, s.vel_star, s.ptype, s.bc, s.surface, s.ndens, *self._nbr(s),
                                         pm.re_n, pm.d_over_n0, pm.consts.n0, pm.gamma, pm.rho, pm.dt, pm.re_lap,
                                         pm.ppe_lap_coef, pm.ppe_n0_lap, pm.divergence_form, pm.dim, pm.source_form,
-                                        pm.laplacian_form, s.normal, pm.compressibility, s.pressure, s.b, s.row_len,
+                                        pm.laplacian_form, s.normal, pm.compressibility,
+                                        s.pmem if pm.bulk_relaxation > 0.0 else s.pressure, s.b, s.row_len,
                                         s.col, s.val, s.diag)
 
     def solve_pressure(self, s):
@@ -912,6 +920,10 @@ class CudaBackend:
     def remember_pressure(self, s):
         """P~ of docs/method.md eq. (41) set to the pressure (the start of a run)."""
         s.pmem.copy_to_device(s.pressure)
+
+    def relax_pressure_memory(self, s):
+        """docs/method.md eq. (52): the bulk viscosity's remembered pressure follows the solved one."""
+        k_relax_memory[_blocks(s.n), TPB](s.pressure, s.pmem, s.params.bulk_relaxation)
 
     def correct_velocity_and_position(self, s, walls=None):
         pm = s.params

@@ -182,7 +182,8 @@ class CpuBackend:
         k.ppe_system(s.pos_star, s.vel_star, s.p.ptype, s.bc, s.p.free_surface, s.p.number_density, s.nbr, s.nbr_base,
                      s.nbr_count, 1, pm.re_n, pm.d_over_n0, pm.consts.n0, pm.gamma, pm.rho, pm.dt, pm.re_lap,
                      pm.ppe_lap_coef, pm.ppe_n0_lap, pm.divergence_form, pm.dim, pm.source_form, pm.laplacian_form,
-                     normal_or_placeholder(s.p), pm.compressibility, s.p.pressure, s.b, s.row_len, s.col, s.val,
+                     normal_or_placeholder(s.p), pm.compressibility,
+                     s.p.pressure_memory if pm.bulk_relaxation > 0.0 else s.p.pressure, s.b, s.row_len, s.col, s.val,
                      s.diag)
 
     def solve_pressure(self, s: CpuState):
@@ -210,6 +211,10 @@ class CpuBackend:
     def remember_pressure(self, s: CpuState):
         """P~ of docs/method.md eq. (41) set to the pressure (the start of a run)."""
         s.p.pressure_memory[:] = s.p.pressure
+
+    def relax_pressure_memory(self, s: CpuState):
+        """docs/method.md eq. (52): the bulk viscosity's remembered pressure follows the solved one."""
+        k.relax_memory(s.p.pressure, s.p.pressure_memory, s.params.bulk_relaxation)
 
     def correct_velocity_and_position(self, s: CpuState, walls=None):
         pm = s.params

@@ -131,6 +131,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "ds_distance": Key("float", 0.8, "d of the dynamic stabilisation, in l0 (docs/method.md eq. 40)", _fraction),
         "repulsion_memory": Key("float", None, "alpha of the pressure in the P_i term of the symmetric gradient (default: the scheme's; 0: the paper's eq. 5): that term takes the exponential moving average P~ = alpha P~ + (1 - alpha) P over the steps, so that it no longer answers the step's own pressure at once and the projection stops overshooting; still water (P steady) feels the paper's gradient (docs/method.md eq. 41)", _memory),
         "sound_speed": Key("float", 0.0, "an artificial sound speed c [m/s] for the PPE's compressibility term (docs/method.md eq. 51, the small-compressibility approach: the PPE row gets (P^{n+1} - P^n) / (c dt)^2, so the pressure follows a change of the source over the time a sound wave needs to cross about a spacing instead of within the step; in still water, where P does not change, the term vanishes; measured in docs/pressure/remedies.md, rows c20-c320); 0: incompressible, the paper's", _non_negative),
+        "bulk_viscosity": Key("float", 0.0, "with method.sound_speed: a bulk viscosity nu_b [m^2/s] that damps the artificial sound (docs/method.md eq. 52): the pressure the gradient uses carries the viscous stress nu_b rho div V of the compression, so the ringing of the water at its acoustic period (about 4 depth / c) dies out instead of reaching the probes; still water, where nothing is compressed, is unchanged; 0: none (eq. 51 alone). Not with method.repulsion_memory (both keep the remembered pressure)", _non_negative),
         "gamma": Key("float", 0.01, "weight of the number-density part of the mixed PPE source (docs/method.md eq. 13)", _gamma),
         "solver": Key("choice", "mg_cg", "linear solver of the PPE: 'mg_cg' (CG preconditioned by a cell-aggregation multigrid, see method.multigrid_particle_level: 4x fewer iterations than Jacobi-PCG, 2x faster steps in the 3D dam break, docs/performance.md), 'jacobi_cg' (Jacobi-preconditioned CG), 'cg' (no preconditioner)", choices=("mg_cg", "jacobi_cg", "cg")),
         "multigrid_particle_level": Key("choice", "additive", "how the 'mg_cg' preconditioner treats the particle level: 'additive' (a Jacobi term plus the coarse correction, one matrix product per CG iteration) or 'v_cycle' (Jacobi sweeps before and after the coarse correction, three matrix products per iteration, fewer iterations); docs/performance.md has the measurement", choices=("additive", "v_cycle")),
@@ -500,6 +501,12 @@ def _check_consistency(case: Case):
             raise _err(p, f"time.{k}", f"must be > 0, got {d['time'][k]!r}")
     if d["time"]["dt"] > d["time"]["end_time"]:
         raise _err(p, "time.dt", "is larger than time.end_time")
+    if d["method"]["bulk_viscosity"] > 0.0 and d["method"]["sound_speed"] <= 0.0:
+        raise _err(p, "method.bulk_viscosity", "damps the artificial sound: set method.sound_speed > 0 too, or "
+                   "remove method.bulk_viscosity")
+    if d["method"]["bulk_viscosity"] > 0.0 and d["method"]["repulsion_memory"] > 0.0:
+        raise _err(p, "method.bulk_viscosity", "cannot be combined with method.repulsion_memory (both keep the "
+                   "remembered pressure): set one of them to 0")
     g = d["physics"]["gravity"]
     if len(g) != dim:
         raise _err(p, "physics.gravity", f"must have {dim} components")

@@ -637,6 +637,13 @@ def dynamic_stabilisation(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re, d
 
 
 @register_jitable
+def relax_memory(i, pressure, memory, w):
+    """docs/method.md eq. (52): the remembered pressure P~_i of the bulk viscosity moves by
+    w (P_i - P~_i), w = c^2 dt / (c^2 dt + nu_b); every particle (a surface or dummy one's P is 0)."""
+    memory[i] += w * (pressure[i] - memory[i])
+
+
+@register_jitable
 def new_velocity(i, pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form, n0, dim,
                  dt, rho, ds_dist, memory, alpha):
     """docs/method.md eq. (14) with the gradient ``form`` (5), (34) or (39), plus the dynamic

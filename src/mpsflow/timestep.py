@@ -87,6 +87,7 @@ class Parameters:
     ds_dist: float = 0.0  # method.dynamic_stabilisation: d of eq. (40) [m]; 0: off
     repulsion_memory: float = 0.0  # alpha of eq. (41); 0: the paper's (5)
     sound_speed: float = 0.0  # c of eq. (51) [m/s]; 0: incompressible (the paper's)
+    bulk_viscosity: float = 0.0  # nu_b of eq. (52) [m^2/s]; 0: none
 
     @property
     def precondition(self) -> bool:
@@ -95,8 +96,20 @@ class Parameters:
 
     @property
     def compressibility(self) -> float:
-        """1 / (c dt)^2 of eq. (51), the PPE's compressibility term [1/m^2]; 0: incompressible."""
-        return 1.0 / (self.sound_speed * self.dt) ** 2 if self.sound_speed > 0.0 else 0.0
+        """1 / (c dt)^2 of eq. (51), the PPE's compressibility term [1/m^2], 1 / (dt (c^2 dt + nu_b))
+        with the bulk viscosity (eq. 52); 0: incompressible."""
+        if self.sound_speed <= 0.0:
+            return 0.0
+        return 1.0 / (self.dt * (self.sound_speed ** 2 * self.dt + self.bulk_viscosity))
+
+    @property
+    def bulk_relaxation(self) -> float:
+        """w of eq. (52): the remembered pressure moves by w (P - P~) a step, c^2 dt / (c^2 dt + nu_b);
+        0: no bulk viscosity (eq. 51 takes the last pressure)."""
+        if self.sound_speed <= 0.0 or self.bulk_viscosity <= 0.0:
+            return 0.0
+        c2dt = self.sound_speed ** 2 * self.dt
+        return c2dt / (c2dt + self.bulk_viscosity)
 
     @property
     def d_over_n0(self) -> float:
@@ -161,7 +174,7 @@ class Parameters:
             shifting=m["shifting"] == "fickian", shifting_coef=m["shifting_coefficient"] * l0 * case.time["dt"],
             shifting_cap=m["shifting_cap"] * l0,
             ds_dist=m["ds_distance"] * l0 if m["dynamic_stabilisation"] else 0.0,
-            repulsion_memory=m["repulsion_memory"], sound_speed=m["sound_speed"],
+            repulsion_memory=m["repulsion_memory"], sound_speed=m["sound_speed"], bulk_viscosity=m["bulk_viscosity"],
         )
 
 
@@ -294,6 +307,8 @@ class Simulation:
 
     def solve_pressure(self, st: StepStats):
         st.ppe_iterations, st.ppe_residual = self.backend.solve_pressure(self.state)
+        if self.params.bulk_relaxation > 0.0:  # eq. (52): the remembered pressure follows
+            self.backend.relax_pressure_memory(self.state)
 
     def correct_velocity_and_position(self, st: StepStats):
         st.max_speed, st.surface_particles = self.backend.correct_velocity_and_position(self.state, walls=self.walls)
@@ -342,7 +357,7 @@ class Simulation:
         self.backend.viscosity_and_gravity(s)
         self.backend.predict_positions(s)
         self.backend.number_density_and_free_surface(s)
-        params, s.params = s.params, dataclasses.replace(s.params, gamma=0.0, sound_speed=0.0)
+        params, s.params = s.params, dataclasses.replace(s.params, gamma=0.0, sound_speed=0.0, bulk_viscosity=0.0)
         try:
             self.backend.assemble_pressure_equation(s)
             st.ppe_iterations, st.ppe_residual = self.backend.solve_pressure(s)
