@@ -3,8 +3,8 @@ against the measured front, no shift, per variant and spacing — the time lag a
 from the gate and the RMS relative error before and after x/H = 1. Writes docs/lobovsky/front.md
 and front.json; runs are kept in runs/lobovsky_front/ (delete one to rerun it).
 
-    python tools/lobovsky_front.py [--variants paper,wn,paper@gatex3,paper@gatenone] [--divisions 30,60]
-                                   [--depths 300,600]
+    python tools/lobovsky_front.py [--variants paper,wn,paper@gatex3,paper@gatenone,paper@dtx0.5]
+                                   [--divisions 30,60] [--depths 300,600]
 """
 
 from __future__ import annotations
@@ -46,6 +46,15 @@ def _gate(name: str, depth_mm: int, divisions: int) -> tuple[list, float]:
             f"time.dt={dt!r}"], dt
 
 
+def _modified(mod: str, depth_mm: int, divisions: int) -> tuple[list, float]:
+    """The overrides and dt of a variant's '@' part: a gate variant (see _gate) or 'dtx<f>', the
+    case's own gate with the step f times --spacing's dt."""
+    if mod.startswith("dtx"):
+        dt = float(mod[3:]) * lobovsky_case("paper", depth_mm, divisions).time["dt"]
+        return [f"time.dt={dt!r}"], dt
+    return _gate(mod.removeprefix("gate"), depth_mm, divisions)
+
+
 def _run(variant: str, depth_mm: int, divisions: int) -> dict:
     from mpsflow import __version__
     from mpsflow.run import check_stability, make_simulation
@@ -54,8 +63,8 @@ def _run(variant: str, depth_mm: int, divisions: int) -> dict:
 
     H = depth_mm / 1000.0
     l0 = H / divisions
-    method, _, gate = variant.partition("@gate")
-    extra, dt = _gate(gate, depth_mm, divisions)
+    method, _, mod = variant.partition("@")
+    extra, dt = _modified(mod, depth_mm, divisions)
     case = lobovsky_case(method, depth_mm, divisions, tuple(extra))
     tr, xr = lobovsky_front(H)
     t0 = time.perf_counter()
@@ -78,6 +87,48 @@ def _run(variant: str, depth_mm: int, divisions: int) -> dict:
     return out
 
 
+def _dt_summary(rows: list) -> list[str]:
+    """A paragraph on the step's effect: each '@dtx' run against the same method at --spacing's dt."""
+    done = {(r["H"], round(r["H"] / r["l0"]), r["variant"]): r for r in rows if r["status"] == "done"}
+    pairs = [(r, done.get((H, n, v.partition("@")[0]))) for (H, n, v), r in done.items() if "@dtx" in v]
+    pairs = [(r, b) for r, b in pairs if b is not None]
+    if not pairs:
+        return []
+    d_rms = max(abs(r["rms"] - b["rms"]) for r, b in pairs)
+    d_near = max(abs(r["lag"][k] - b["lag"][k]) for r, b in pairs for k in r["lag"] if float(k) < SPLIT and k in b["lag"])
+    d_far = max(abs(r["lag"][k] - b["lag"][k]) for r, b in pairs for k in r["lag"] if float(k) >= SPLIT and k in b["lag"])
+    return ["", "**The step's share** (the `@dtx` rows against the same method at `--spacing`'s dt, "
+            f"{len(pairs)} runs): the RMS moves by up to {d_rms:.3f}, the lag by up to {d_near:.3f} before "
+            f"x/H = {SPLIT:g} and by up to {d_far:.3f} after it. Differences between rows smaller than these "
+            "are within what a change of the step alone makes (the front's tip is a thin wedge a few particles "
+            "deep, and where it runs depends on the sums' history)."]
+
+
+def _convergence_summary(rows: list) -> list[str]:
+    """A line per depth and method run at three or more spacings (the case's own gate and dt): the
+    RMS at each, and its first-order extrapolation to l0 → 0 from the two finest."""
+    out = []
+    for H in sorted({r["H"] for r in rows}):
+        for v in dict.fromkeys(r["variant"] for r in rows if "@" not in r["variant"]):
+            runs = sorted((round(r["H"] / r["l0"]), r) for r in rows if r["H"] == H and r["variant"] == v)
+            if len(runs) < 3:
+                continue
+            done = [(n, r) for n, r in runs if r["status"] == "done"]
+            cells = ", ".join(f"H/{n}: " + (f"{r['rms']:.3f}" if r["status"] == "done" else "unstable")
+                              for n, r in runs)
+            line = f"- H = {H:g} m, `{v}`: RMS {cells}"
+            if len(done) >= 2 and done[-1][0] == runs[-1][0]:
+                (n1, r1), (n2, r2) = done[-2], done[-1]
+                h1, h2 = 1.0 / n1, 1.0 / n2
+                line += (f"; extrapolated to l0 → 0 at first order from H/{n1} and H/{n2}: "
+                         f"{r2['rms'] - (r1['rms'] - r2['rms']) * h2 / (h1 - h2):.3f}")
+            out.append(line + ".")
+    if not out:
+        return []
+    return ["", "**Against the spacing** (the check's RMS at the spacings run; an unstable run is one that "
+            "stopped before the front reached the end wall):", ""] + out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", default="paper,wn")
@@ -86,7 +137,6 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     RUNS.mkdir(parents=True, exist_ok=True)
     DOC.mkdir(parents=True, exist_ok=True)
-    rows = []
     for depth in map(int, a.depths.split(",")):
         for n in map(int, a.divisions.split(",")):
             for v in a.variants.split(","):
@@ -94,11 +144,15 @@ def main(argv=None) -> int:
                 if not f.exists():
                     f.write_text(json.dumps(_run(v, depth, n), indent=1))
                     print(f.name, json.loads(f.read_text())["status"], flush=True)
-                rows.append(json.loads(f.read_text()))
+    # the page shows every stored run: depth, spacing, then the paper's scheme, the methods, their variants
+    rows = sorted((json.loads(f.read_text()) for f in RUNS.glob("h*_*.json")),
+                  key=lambda r: (r["H"], round(r["H"] / r["l0"]), r["variant"] != "paper", "@" in r["variant"],
+                                 r["variant"]))
     (DOC / "front.json").write_text(json.dumps(rows, indent=1))
     lines = ["# Lobovský's front: where its error lies", "",
-             "Made by `python tools/lobovsky_front.py --variants " + a.variants + " --divisions " + a.divisions
-             + " --depths " + a.depths + "` (the numbers: `docs/lobovsky/front.json`). The 2D cases "
+             "Each row is made by `python tools/lobovsky_front.py --variants VARIANT --divisions n --depths H` (H in "
+             "mm; the run is kept in `runs/lobovsky_front/` and not run again; the page shows every kept run; the "
+             "numbers: `docs/lobovsky/front.json`). The 2D cases "
              "`cases/lobovsky_h300_2d.toml` and `cases/lobovsky_h600_2d.toml` at l0 = H/n, the gate 3 l0 thick "
              "and lifted at the measured speed, against the measured front with no shift (t* = t √(g/H), "
              "t = 0 at the gate's first motion). Lag: the run's t* when its front first reaches x/H minus the "
@@ -106,7 +160,8 @@ def main(argv=None) -> int:
              f"(the `lobovsky` check's measure, issue 19's target ≤ 0.05), split at x/H = {SPLIT:g}. Variants "
              "as in `docs/pressure/remedies.md` (`wn`: `method.divergence = \"wall_normal\"`, docs/method.md "
              "eq. 48); `@gatex<f>`: the gate lifted f times as fast, the step cut so that it moves at most 0.2 l0 a "
-             "step (`--spacing`'s dt otherwise); `@gatenone`: no gate, the column released at once at t = 0.", "",
+             "step (`--spacing`'s dt otherwise); `@gatenone`: no gate, the column released at once at t = 0; `@dtx<f>`: "
+             "the case's gate, the step f times `--spacing`'s dt.", "",
              "| H | l0 | dt [µs] | variant | RMS | RMS, x/H < 1 | RMS, x/H ≥ 1 | " + " | ".join(f"lag at {x:g}" for x in AT)
              + " | wall [s] |", "|---|---|---|---|---|---|---|" + "---|" * len(AT) + "---|"]
     for r in rows:
@@ -119,6 +174,7 @@ def main(argv=None) -> int:
         lags = [f"{r['lag'][str(x)]:+.3f}" if str(x) in r["lag"] else "" for x in AT]
         lines.append(head + f"{r['rms']:.3f} | {r['rms_near']:.3f} | {r['rms_far']:.3f} | " + " | ".join(lags)
                      + f" | {r['wall_s']:.0f} |")
+    lines += _dt_summary(rows) + _convergence_summary(rows)
     (DOC / "front.md").write_text("\n".join(lines) + "\n")
     return 0
 
