@@ -254,3 +254,25 @@ def test_a_check_module_imports_on_its_own(check):
     r = subprocess.run([sys.executable, "-c", f"import mpsflow.validation.checks.{check} as m; print(m.__name__)"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+def test_validate_set_checks_its_method_keys_together(tmp_path, capsys):
+    """``mpsflow validate --set``: the method keys are checked together on a shipped case, so a key
+    that needs another (method.bulk_viscosity needs method.sound_speed, eq. 52) is taken in either
+    order; a bad one is one line naming its --set and key, exit 2, nothing written."""
+    from mpsflow.config import CaseError
+    from mpsflow.validate import check_method_settings
+
+    both = ["method.bulk_viscosity=0.3", "method.sound_speed=20"]
+    assert check_method_settings(both) == tuple(both)
+    assert check_method_settings(both[::-1]) == tuple(both[::-1])
+    with pytest.raises(CaseError, match=r"^--set method.bulk_viscosity=0.3: \[method.bulk_viscosity\] .*sound_speed"):
+        check_method_settings(both[:1])
+    with pytest.raises(CaseError, match=r"^--set method.nosuch=1: \[method.nosuch\] unknown key"):
+        check_method_settings(["method.sound_speed=20", "method.nosuch=1"])
+    out = tmp_path / "rep"
+    capsys.readouterr()
+    assert main(["validate", "--quick", "--out", str(out), "--set", "method.bulk_viscosity=0.3"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--set method.bulk_viscosity=0.3" in err
+    assert "Traceback" not in err and not out.exists()

@@ -122,12 +122,12 @@ def check_method_settings(settings) -> tuple[str, ...]:
             raise CaseError(f"--set {kv}: validate takes method keys only (method.KEY=VALUE, e.g. "
                             "method.divergence=corrected): the checks choose their own cases, spacings and times")
         out.append(kv)
-    for kv in out:  # an unknown key or a bad value: the case loader's line, said of --set
-        case_file = _cases_dir() / "dambreak_2d.toml"
-        try:
-            load_case(case_file, overrides=[kv])
-        except CaseError as e:
-            raise CaseError(f"--set {kv}: " + str(e).split(": ", 1)[-1]) from None
+    try:  # all together (a key may need another: method.bulk_viscosity needs method.sound_speed)
+        load_case(_cases_dir() / "dambreak_2d.toml", overrides=out)
+    except CaseError as e:  # an unknown key or a bad value: the case loader's line, said of its --set
+        reason = str(e).split(": ", 1)[-1]
+        named = [kv for kv in out if reason.startswith(f"[{kv.split('=', 1)[0].strip()}]")]
+        raise CaseError(f"--set {named[0] if named else ' --set '.join(out)}: {reason}") from None
     return tuple(out)
 
 
