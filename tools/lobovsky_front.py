@@ -129,6 +129,10 @@ def _convergence_summary(rows: list) -> list[str]:
             "stopped before the front reached the end wall):", ""] + out
 
 
+def _run_file(depth_mm: int, divisions: int, variant: str) -> str:
+    return f"h{depth_mm}_{divisions}_{variant.replace('+', '_')}.json"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", default="paper,wn")
@@ -137,10 +141,15 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     RUNS.mkdir(parents=True, exist_ok=True)
     DOC.mkdir(parents=True, exist_ok=True)
+    if (DOC / "front.json").exists():  # a fresh checkout keeps the committed page's runs
+        for r in json.loads((DOC / "front.json").read_text()):
+            f = RUNS / _run_file(round(r["H"] * 1000), round(r["H"] / r["l0"]), r["variant"])
+            if not f.exists():
+                f.write_text(json.dumps(r, indent=1))
     for depth in map(int, a.depths.split(",")):
         for n in map(int, a.divisions.split(",")):
             for v in a.variants.split(","):
-                f = RUNS / f"h{depth}_{n}_{v.replace('+', '_')}.json"
+                f = RUNS / _run_file(depth, n, v)
                 if not f.exists():
                     f.write_text(json.dumps(_run(v, depth, n), indent=1))
                     print(f.name, json.loads(f.read_text())["status"], flush=True)
@@ -151,8 +160,8 @@ def main(argv=None) -> int:
     (DOC / "front.json").write_text(json.dumps(rows, indent=1))
     lines = ["# Lobovský's front: where its error lies", "",
              "Each row is made by `python tools/lobovsky_front.py --variants VARIANT --divisions n --depths H` (H in "
-             "mm; the run is kept in `runs/lobovsky_front/` and not run again; the page shows every kept run; the "
-             "numbers: `docs/lobovsky/front.json`). The 2D cases "
+             "mm; the run is kept in `runs/lobovsky_front/`, seeded from `docs/lobovsky/front.json` in a fresh "
+             "checkout, and not run again; the page shows every kept run; the numbers: `docs/lobovsky/front.json`). The 2D cases "
              "`cases/lobovsky_h300_2d.toml` and `cases/lobovsky_h600_2d.toml` at l0 = H/n, the gate 3 l0 thick "
              "and lifted at the measured speed, against the measured front with no shift (t* = t √(g/H), "
              "t = 0 at the gate's first motion). Lag: the run's t* when its front first reaches x/H minus the "
