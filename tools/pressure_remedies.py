@@ -9,7 +9,7 @@ front_h600_60 (the front at the lobovsky check's other spacings), noise_h300_30 
 still_square, stability_a60 / stability_a90 (the 2D dam break to T = 8 with dt ∝ l0).
 
 Each (task, variant) run is stored in runs/pressure_remedies/ (a finished one is reused; delete
-it to rerun) and the tables are written to docs/pressure/remedies.md and remedies.json. Runs go
+it to rerun; a fresh checkout's folder is seeded from docs/pressure/remedies.json) and the tables are written to docs/pressure/remedies.md and remedies.json. Runs go
 in parallel, one thread each. Nothing here is timed: the cost of the models is
 benchmarks/pressure_models.py's.
 """
@@ -636,6 +636,12 @@ def main(argv=None) -> int:
     ap.add_argument("--doc-only", action="store_true", help="only write the page from the stored runs")
     a = ap.parse_args(argv)
     RUNS.mkdir(parents=True, exist_ok=True)
+    if (DOC / "remedies.json").exists():  # a fresh checkout keeps the committed page's runs
+        for t, by_variant in json.loads((DOC / "remedies.json").read_text()).items():
+            for v, res in by_variant.items():
+                f = RUNS / f"{t}_{v.replace('+', '_')}.json"
+                if not f.exists():
+                    f.write_text(json.dumps(res, indent=1))
     tasks, variants = a.only.split(","), a.variants.split(",")
     todo = [(t, v) for t in tasks for v in variants
             if not a.doc_only and not (RUNS / f"{t}_{v.replace('+', '_')}.json").exists()]
