@@ -131,6 +131,13 @@ def lobovsky_case(variant: str, depth_mm: int, divisions: int, extra: tuple = ()
                                                   *extra])
 
 
+def _arrival(T, X, H: float, l0: float) -> float:
+    """The t* at which the front (x/H against t*) reaches the end wall, half a spacing off it."""
+    from mpsflow.validation.checks.lobovsky import END_WALL, X_GATE
+
+    return float(np.interp((END_WALL - X_GATE) / H - 0.5 * l0 / H, X, T))
+
+
 def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVISIONS, sensors: bool | None = None) -> dict:
     """Lobovský's dam break at H = depth_mm, l0 = H/divisions; with ``sensors`` (default: H = 0.3 m
     at H/60) to t* = T_STAR_END, the sensors' peaks against the 100-run band and their noise, else
@@ -139,7 +146,7 @@ def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVIS
     from mpsflow.signals import pressure_noise
     from mpsflow.validation.analysis import (first_impact_peak, front_error_from, gate_dambreak_history,
                                              lobovsky_front, lobovsky_peaks)
-    from mpsflow.validation.checks.lobovsky import END_WALL, FRONT_FROM, IMPACT_WINDOW, SENSORS, X_GATE
+    from mpsflow.validation.checks.lobovsky import FRONT_FROM, IMPACT_WINDOW, SENSORS, X_GATE
 
     H = depth_mm / 1000.0
     l0 = H / divisions
@@ -159,7 +166,7 @@ def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVIS
         return out  # the fronts' task: no band to compare with at 0.6 m, the sensors at H/60
     tag = "" if divisions == LOBOVSKY_DIVISIONS else f"h{divisions}_"
     np.savez_compressed(RUNS / f"lobovsky_{tag}{variant.replace('+', '_')}.npz", T=T, X=X, TP=TP, **P)
-    t_arr = float(np.interp((END_WALL - X_GATE) / H - 0.5 * l0 / H, X, T))
+    t_arr = _arrival(T, X, H, l0)
     out["t_star_arrival"] = t_arr
     scale = math.sqrt(9.81 / H)
     band = lobovsky_peaks()
@@ -203,7 +210,7 @@ def _radius(variant: str, divisions: int = 30) -> dict:
         T, X, TP, P = gate_dambreak_history(sim, H, X_GATE, T_STAR_END / scale, check=lambda st: check_stability(sim, st))
     except Exception as e:
         return {**out, "status": f"unstable at t = {sim.time:.4g} s: {e}"}
-    t0 = (float(np.interp((END_WALL - X_GATE) / H - 0.5 * case.l0 / H, X, T)) + IMPACT_WINDOW) / scale
+    t0 = (_arrival(T, X, H, case.l0) + IMPACT_WINDOW) / scale
     t = TP / scale
     out["probes"] = {}
     for name, p in P.items():

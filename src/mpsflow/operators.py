@@ -392,7 +392,8 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
     particle within re; 3 (``"mixed_bulk_surface"``): eq. (50), (45) with the density term kept
     where a free-surface particle is within re too. ``compress`` = 1/(c Δt)² > 0
     (``method.sound_speed``, eq. 51): A_ii += compress and b_i += compress P^n_i (``p_old``, the
-    pressure of the step before) on the rows of inner particles that are not surface unknowns.
+    pressure of the step before; with ``method.bulk_viscosity`` eq. (52)'s remembered P~, and
+    compress = 1/(Δt (c² Δt + ν_b))) on the rows of inner particles that are not surface unknowns.
     Matrix (docs/method.md eq. 6): A_ii = c Σ_j W_ij(re_lap) over fluid and wall neighbours, A_ij = -c W_ij
     for inner j (surface neighbours have P = 0 and drop out), c = 2D/(n0 λ), written at the
     addresses of i's neighbour entries; ``lap_form`` 1 (``method.laplacian = "hl"``): the
