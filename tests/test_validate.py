@@ -87,6 +87,23 @@ def test_first_impact_peak_and_the_front_error_away_from_the_gate():
     assert front_error_from(tr, 1.1 * xr, tr, xr, 0.1) == pytest.approx(0.1)
 
 
+def test_the_measured_front_against_itself_on_a_moved_clock():
+    """The experiment's own scale on the front measure: nothing at no shift, growing with the shift,
+    and past x/H = 1, where the measured front runs at a near-constant speed, the relative error of
+    a clock off by d is the speed times d over x."""
+    from mpsflow.validation.analysis import lobovsky_front_shifted_error
+
+    assert lobovsky_front_shifted_error(0.3, 0.0, 0.1) == 0.0
+    e = [lobovsky_front_shifted_error(0.3, ms * 1e-3, 0.1) for ms in (2, 4, 8)]
+    assert e[0] < e[1] < e[2]
+    t, x = lobovsky_front(0.3)
+    far = (x >= 1.0) & (t >= 1.0)
+    speed = np.polyfit(t[far], x[far], 1)[0]  # x/H per t*, about 1.54 (the data's header)
+    d = 0.004 * np.sqrt(9.81 / 0.3)
+    expect = np.sqrt(np.mean((speed * d / x[x >= 1.0]) ** 2))
+    assert lobovsky_front_shifted_error(0.3, 0.004, 1.0) == pytest.approx(expect, rel=0.15)
+
+
 def test_validate_rejects_an_unknown_check(tmp_path, capsys):
     assert main(["validate", "--only", "ritter,nonsense", "--out", str(tmp_path / "r")]) == 2
     assert "nonsense" in capsys.readouterr().err

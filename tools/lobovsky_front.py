@@ -20,6 +20,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
+sys.path.insert(0, str(ROOT / "src"))
 from pressure_remedies import lobovsky_case  # noqa: E402  (the variants' cases, one definition for both pages)
 
 RUNS = ROOT / "runs" / "lobovsky_front"
@@ -129,6 +130,40 @@ def _convergence_summary(rows: list) -> list[str]:
             "stopped before the front reached the end wall):", ""] + out
 
 
+def _clock_offset(H: float, rms: float, x_min: float) -> float:
+    """The clock offset [ms] at which the measured front read against itself shifted gives ``rms``
+    (the smallest on a 0.1 ms grid to 40 ms; inf beyond)."""
+    from mpsflow.validation.analysis import lobovsky_front_shifted_error
+
+    for ms in np.arange(0.0, 40.05, 0.1):
+        if lobovsky_front_shifted_error(H, ms * 1e-3, x_min) >= rms:
+            return float(ms)
+    return math.inf
+
+
+def _scatter_summary(rows: list) -> list[str]:
+    """A paragraph on the experiment's own scale: the check's measure on the measured front against
+    itself on a clock off by half and all of the 100 runs' impact-time scatter, and each depth's best
+    run as the clock offset that reads the same."""
+    from mpsflow.validation.analysis import LOBOVSKY_TIMING_SCATTER as S, lobovsky_front_shifted_error
+    from mpsflow.validation.checks.lobovsky import FRONT_FROM
+
+    out = ["", "**The experiment's own scale** (`mpsflow.validation.analysis.lobovsky_front_shifted_error`: "
+           "the measure applied to the measured front against itself with its clock moved; Lobovský et al.'s "
+           f"impact times scatter by {S * 1e3:g} ms over their 100 runs):", ""]
+    for H in sorted({r["H"] for r in rows}):
+        cells = "; ".join(f"{f * S * 1e3:g} ms: {lobovsky_front_shifted_error(H, f * S, FRONT_FROM):.3f} "
+                          f"(x/H ≥ {SPLIT:g}: {lobovsky_front_shifted_error(H, f * S, SPLIT):.3f})" for f in (0.25, 0.5, 1.0))
+        done = [r for r in rows if r["H"] == H and r["status"] == "done" and "@" not in r["variant"]]
+        line = f"- H = {H:g} m, the measurement on a clock off by {cells}"
+        if done:
+            b = min(done, key=lambda r: r["rms"])
+            line += (f". The best run here (`{b['variant']}` at H/{round(H / b['l0'])}, RMS {b['rms']:.3f}) reads "
+                     f"as the measurement on a clock {_clock_offset(H, b['rms'], FRONT_FROM):.1f} ms off")
+        out.append(line + ".")
+    return out
+
+
 def _run_file(depth_mm: int, divisions: int, variant: str) -> str:
     return f"h{depth_mm}_{divisions}_{variant.replace('+', '_')}.json"
 
@@ -183,7 +218,7 @@ def main(argv=None) -> int:
         lags = [f"{r['lag'][str(x)]:+.3f}" if str(x) in r["lag"] else "" for x in AT]
         lines.append(head + f"{r['rms']:.3f} | {r['rms_near']:.3f} | {r['rms_far']:.3f} | " + " | ".join(lags)
                      + f" | {r['wall_s']:.0f} |")
-    lines += _dt_summary(rows) + _convergence_summary(rows)
+    lines += _dt_summary(rows) + _convergence_summary(rows) + _scatter_summary(rows)
     (DOC / "front.md").write_text("\n".join(lines) + "\n")
     return 0
 

@@ -342,6 +342,21 @@ def front_error_from(t_sim, x_sim, t_ref, x_ref, x_min: float) -> float:
     return rms_relative_error(t_sim, x_sim, t_ref[m], x_ref[m])
 
 
+#: Lobovský et al.'s impact times scatter by this much over their 100 repeated runs [s] (the data's
+#: README); half of it is the scale of a run-to-run timing difference.
+LOBOVSKY_TIMING_SCATTER = 0.012
+
+
+def lobovsky_front_shifted_error(H: float, shift: float, x_min: float) -> float:
+    """The front measure of :func:`front_error_from` applied to the measurement against itself moved
+    ``shift`` seconds later and earlier (the larger of the two): what a run reads that follows the
+    measured front exactly but on a clock off by ``shift``, the scale of the experiment's own
+    repeatability on this measure."""
+    t, x = lobovsky_front(H)
+    d = shift * np.sqrt(9.81 / H)
+    return max(front_error_from(t + d, x, t, x, x_min), front_error_from(t - d, x, t, x, x_min))
+
+
 def first_impact_peak(t, p, t_arrival: float, window: float) -> tuple[float, float]:
     """(peak, time of it): the largest p in [t_arrival, t_arrival + window]."""
     t, p = np.asarray(t), np.asarray(p)

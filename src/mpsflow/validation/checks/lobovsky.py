@@ -46,8 +46,8 @@ def _run(suite, depth: str, l0: float, t_star_end: float):
 
 def lobovsky(suite) -> dict:
     from ...plot import _plt
-    from ..analysis import (first_impact_peak, front_error_from, lobovsky_front, lobovsky_peaks, lobovsky_pressure,
-                            self_convergence)
+    from ..analysis import (LOBOVSKY_TIMING_SCATTER, first_impact_peak, front_error_from, lobovsky_front,
+                            lobovsky_front_shifted_error, lobovsky_peaks, lobovsky_pressure, self_convergence)
 
     s = suite.settings["lobovsky"]
     rho_g = {"h300": 997.0 * 9.81 * 0.3, "h600": 997.0 * 9.81 * 0.6}
@@ -77,6 +77,12 @@ def lobovsky(suite) -> dict:
             metrics.append(metric(f"H = {H} m: front RMS relative error, no shift (x/H ≥ {FRONT_FROM}, before the "
                                   f"end wall), l0 = {l0 * 1e3:g} mm", e, "", FRONT_TOLERANCE if last else None,
                                   reference="lobovsky2014_front_position_H300_H600.csv"))
+        for shift in (0.5 * LOBOVSKY_TIMING_SCATTER, LOBOVSKY_TIMING_SCATTER):
+            metrics.append(metric(f"H = {H} m: the same measure on the measured front itself, its clock off by "
+                                  f"{shift * 1e3:g} ms (the 100 runs' impact times scatter by "
+                                  f"{LOBOVSKY_TIMING_SCATTER * 1e3:g} ms)",
+                                  lobovsky_front_shifted_error(H, shift, FRONT_FROM), "",
+                                  reference="lobovsky2014_front_position_H300_H600.csv, shifted in time"))
         metrics.append(metric(f"H = {H} m: the front's error falls with l0 (1 = yes)",
                               float(all(a > b for a, b in zip(errs, errs[1:]))), "", 1.0, ">=",
                               reference="three spacings, each half the one before"))
