@@ -1,15 +1,15 @@
 """The pressure models of docs/method.md §7, each alone and bundled, against the paper's scheme
 (issue 18): pressure noise (eq. 36), Lobovský's first-impact peaks and front, the still tank.
 
-    python tools/pressure_remedies.py [--jobs 2] [--only lobovsky,still] [--variants paper,hl]
+    python tools/pressure_remedies.py [--jobs 2] [--only lobovsky,still] [--variants paper,hl] [--rerun]
 
 Tasks: lobovsky (H = 0.3 m, H/60: noise, peaks, front), push (issue 19's push at 8 ms), front_h300_15 / front_h300_30 /
 front_h600_60 (the front at the lobovsky check's other spacings), noise_h300_30 / noise_h300_90
-(lobovsky's noise at H/30 and H/90), dambreak_3d, bend (A1, B1, C1), still,
+(lobovsky's noise at H/30 and H/90), dambreak_3d, bend (A1, B1, C1 to 4 s), bend_8s (the same to 8 s: C1 wet), still,
 still_square, stability_a60 / stability_a90 (the 2D dam break to T = 8 with dt ∝ l0).
 
 Each (task, variant) run is stored in runs/pressure_remedies/ (a finished one is reused; delete
-it to rerun; a fresh checkout's folder is seeded from docs/pressure/remedies.json) and the tables are written to docs/pressure/remedies.md and remedies.json. Runs go
+it, or pass --rerun, to rerun; a fresh checkout's folder is seeded from docs/pressure/remedies.json) and the tables are written to docs/pressure/remedies.md and remedies.json. Runs go
 in parallel, one thread each. Nothing here is timed: the cost of the models is
 benchmarks/pressure_models.py's.
 """
@@ -106,6 +106,9 @@ VARIANTS = {
                               "method.repulsion_memory=0.8", "method.sound_speed=40.0"],
     **{f"c{c}+bv{b}": [f"method.sound_speed={c}.0", f"method.bulk_viscosity={b}"]
        for c in (20, 40, 80) for b in ("0.1", "0.3", "1", "3")},
+    "c20+hs": ["method.sound_speed=20.0", 'method.divergence="hs"'],
+    "c20+bv0.3+hs": ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", 'method.divergence="hs"'],
+    "c20+bv1+hs": ["method.sound_speed=20.0", "method.bulk_viscosity=1", 'method.divergence="hs"'],
     "mirror": ['method.free_surface="mirror"'],
     "c20+mirror": ["method.sound_speed=20.0", 'method.free_surface="mirror"'],
     "c40+mirror": ["method.sound_speed=40.0", 'method.free_surface="mirror"'],
@@ -232,6 +235,10 @@ STILL = {"still": [], "still_square": ['case.fluid_lattice="square"', 'method.fr
 
 
 DAMBREAK_3D_SPACING = 0.02  # [m]: coarse, a few minutes a run
+DAMBREAK_3D_HEIGHT = 0.45  # [m] the column's height in cases/dambreak_3d.toml
+#: issue 18 judges the 3D end-wall probe after the first impact: from the wetting plus this many
+#: t* = t √(g/H) (the lobovsky check's IMPACT_WINDOW), the impact itself left out.
+DAMBREAK_3D_IMPACT = 1.0
 
 
 def _probe_series(case, names, t_end: float):
@@ -258,7 +265,8 @@ def _probe_series(case, names, t_end: float):
 
 def _dambreak_3d(variant: str) -> dict:
     """cases/dambreak_3d.toml at a coarse spacing to t = 1 s, the end-wall probe every step: its noise
-    from the time it is wet (p̄ first above a tenth of its largest value) and its largest value."""
+    from the time it is wet (p̄ first above a tenth of its largest value), the impact included, and
+    after the first impact (from 1 t* later: issue 18's target), and its largest value."""
     from mpsflow.config import load_case
     from mpsflow.signals import pressure_noise, wet_from
 
@@ -270,26 +278,31 @@ def _dambreak_3d(variant: str) -> dict:
     np.savez_compressed(RUNS / f"dambreak_3d_{variant.replace('+', '_')}.npz", t=t, p=p)
     t0 = wet_from(t, p, WINDOW)
     nz = pressure_noise(t, p, WINDOW, t0=t0)
+    t1 = t0 + DAMBREAK_3D_IMPACT * math.sqrt(DAMBREAK_3D_HEIGHT / 9.81)  # the first impact's end (as Lobovský's)
+    after = pressure_noise(t, p, WINDOW, t0=t1)
     return {**out, "wet_from_s": t0, "noise": nz["noise"], "level_pa": nz["level"], "peak_pa": float(p.max()),
+            "impact_end_s": t1, "noise_after_impact": after["noise"], "level_after_impact_pa": after["level"],
             **_alternation(t, p, t0)}
 
 
 BEND_SPACING = 0.058  # the quick report's bend spacing (0.58 m deep)
 BEND_END = 4.0  # [s] the quick report's end time: past the bend wall's first wetting
+BEND_END_LONG = 8.0  # [s] task bend_8s: past C1's largest pressure (7.4 s, docs/bend/README.md), so C1 is wet too
 BEND_PROBES = ("A1", "B1", "C1")  # issue 18: the bend's A1/B1/C1 while wet
 
 
-def _bend(variant: str) -> dict:
-    """cases/bend/h058.toml at the quick report's spacing to 4 s, the probes every step: A1, B1 and
-    C1's noise from the time each is wet (p̄ first above a tenth of its largest value), and that time."""
+def _bend(variant: str, end: float = BEND_END, task: str = "bend") -> dict:
+    """cases/bend/h058.toml at the quick report's spacing to ``end`` [s], the probes every step: A1, B1
+    and C1's noise from the time each is wet (p̄ first above a tenth of its largest value), and that time."""
     from mpsflow.config import load_case
     from mpsflow.signals import pressure_noise, wet_from
 
     case = load_case(ROOT / "cases" / "bend" / "h058.toml", spacing=BEND_SPACING, overrides=VARIANTS[variant])
-    out, t, p = _probe_series(case, BEND_PROBES, BEND_END)
+    out, t, p = _probe_series(case, BEND_PROBES, end)
     if p is None:
         return out
-    np.savez_compressed(RUNS / f"bend_{variant.replace('+', '_')}.npz", t=t, **{n: p[:, j] for j, n in enumerate(BEND_PROBES)})
+    np.savez_compressed(RUNS / f"{task}_{variant.replace('+', '_')}.npz", t=t,
+                        **{n: p[:, j] for j, n in enumerate(BEND_PROBES)})
     for j, n in enumerate(BEND_PROBES):
         t0 = wet_from(t, p[:, j], WINDOW)
         if t0 is None:
@@ -319,14 +332,22 @@ def _after_impact(t, p, t_arrival) -> dict:
     from mpsflow.validation.checks.lobovsky import IMPACT_WINDOW
 
     scale = math.sqrt(9.81 / 0.3)
-    return {"noise_after_impact": pressure_noise(t, p, WINDOW, t0=t_arrival + IMPACT_WINDOW / scale)["noise"]}
+    t0 = t_arrival + IMPACT_WINDOW / scale
+    return {"noise_after_impact": pressure_noise(t, p, WINDOW, t0=t0)["noise"],
+            "noise_windows": [pressure_noise(t, p, WINDOW, t0=t0 + k / scale, t1=t0 + (k + 1) / scale)["noise"]
+                              for k in range(NOISE_WINDOWS)]}
+
+
+#: the noise after the first impact is also read in this many successive windows of 1 t* each
+#: (Lobovský, H = 0.3 m): where in time it lies.
+NOISE_WINDOWS = 4
 
 
 def _with_alternation(res: dict, series: Path) -> dict:
     """A Lobovský result stored before :func:`_alternation` or :func:`_after_impact` existed gets
     them from its saved series."""
     if "sensors" not in res or not series.exists() or all(
-            "zero_fraction" in v and "noise_after_impact" in v for v in res["sensors"].values()):
+            "zero_fraction" in v and "noise_windows" in v for v in res["sensors"].values()):
         return res
     d = np.load(series)
     scale = math.sqrt(9.81 / 0.3)
@@ -402,7 +423,8 @@ TASKS = {"lobovsky": _lobovsky, "push": _push, "still": _still, "still_square": 
          "front_h600_60": lambda v: _lobovsky(v, 600, 60),
          "noise_h300_30": lambda v: _lobovsky(v, 300, 30, sensors=True),
          "noise_h300_90": lambda v: _lobovsky(v, 300, 90, sensors=True),
-         "dambreak_3d": _dambreak_3d, "bend": _bend, "stability_a60": lambda v: _stability(v, 60),
+         "dambreak_3d": _dambreak_3d, "bend": _bend,
+         "bend_8s": lambda v: _bend(v, BEND_END_LONG, "bend_8s"), "stability_a60": lambda v: _stability(v, 60),
          "stability_a90": lambda v: _stability(v, 90), "radius": _radius}
 
 
@@ -496,22 +518,29 @@ def write_doc(results: dict) -> None:
         any_ = next(iter(d3.values()))
         lines += [f"## 3D dam break (`cases/dambreak_3d.toml`) at l0 = {DAMBREAK_3D_SPACING:g} m, to t = 1 s: the "
                   "end-wall probe (0.02 m above the floor)", "",
-                  f"dt = {_fmt(any_.get('dt'), '{:g}')} s. Noise from the time the probe is wet.", "",
-                  "| variant | status | noise | lag-1 autocorrelation, zero samples | level [Pa] | largest p [Pa] | wall [s] |",
-                  "|---|---|---|---|---|---|---|"]
+                  f"dt = {_fmt(any_.get('dt'), '{:g}')} s. Noise from the time the probe is wet (the first impact "
+                  f"included), and after the first impact (issue 18's target): from {DAMBREAK_3D_IMPACT:g} t* = "
+                  f"{DAMBREAK_3D_IMPACT * math.sqrt(DAMBREAK_3D_HEIGHT / 9.81) * 1e3:.0f} ms after the wetting "
+                  f"(t* = t √(g/H), H = {DAMBREAK_3D_HEIGHT:g} m: the Lobovský rows' rule) to the end.", "",
+                  "| variant | status | noise from wet | noise after the first impact | lag-1 autocorrelation, zero samples "
+                  "| level [Pa] | largest p [Pa] | wall [s] |",
+                  "|---|---|---|---|---|---|---|---|"]
         for v, r in d3.items():
-            if _unfinished(v, r, 4):
-                lines.append(_unfinished(v, r, 4))
+            if _unfinished(v, r, 5):
+                lines.append(_unfinished(v, r, 5))
                 continue
-            lines.append(f"| {v} | done | {_fmt(r['noise'])} | {_fmt(r['lag1_autocorrelation'], '{:.2f}')}, "
+            lines.append(f"| {v} | done | {_fmt(r['noise'])} | {_fmt(r.get('noise_after_impact'))} | "
+                         f"{_fmt(r['lag1_autocorrelation'], '{:.2f}')}, "
                          f"{_fmt(r['zero_fraction'], '{:.0%}')} | {_fmt(r['level_pa'], '{:.0f}')} | "
                          f"{_fmt(r['peak_pa'], '{:.0f}')} | {_fmt(r.get('wall_s'), '{:.0f}')} |")
         lines.append("")
-    bd = results.get("bend", {})
-    if bd:
+    for task, end in (("bend", BEND_END), ("bend_8s", BEND_END_LONG)):
+        bd = results.get(task, {})
+        if not bd:
+            continue
         any_ = next(iter(bd.values()))
         lines += [f"## The bend (`cases/bend/h058.toml`) at l0 = {BEND_SPACING:g} m (the quick report's), to "
-                  f"t = {BEND_END:g} s: the wall probes {', '.join(BEND_PROBES)}", "",
+                  f"t = {end:g} s: the wall probes {', '.join(BEND_PROBES)}", "",
                   f"dt = {_fmt(any_.get('dt'), '{:g}')} s, the probes sampled every step. Noise from the time each "
                   "probe is wet (p̄ first above a tenth of its largest value) to the end.", "",
                   "| variant | status | " + " | ".join(f"{n}: wet from [s], noise, lag-1 autocorrelation" for n in BEND_PROBES)
@@ -595,6 +624,21 @@ def write_doc(results: dict) -> None:
                     cells.append(f"{_fmt(s_['P3_30mm'].get('noise_after_impact'))} / {_fmt(s_['P4_80mm'].get('noise_after_impact'))}")
             lines.append(f"| {v} | " + " | ".join(cells) + " |")
         lines.append("")
+    lob = results.get("lobovsky", {})
+    timed = {v: r for v, r in lob.items() if r.get("status") == "done"
+             and all("noise_windows" in q for q in r.get("sensors", {}).values())}
+    if timed:
+        heads = [f"+{k}–{k + 1} t*" for k in range(NOISE_WINDOWS)]
+        lines += ["## Noise in time: Lobovský H = 0.3 m, l0 = H/60, after the first impact", "",
+                  "The noise (36) at the 30 and 80 mm sensors in successive windows of 1 t* from the end of the "
+                  "first impact (1 t* after the front reaches the end wall; the last window ends at t* = 7 or "
+                  "before): where in time what is left lies. The runs of the first table whose series are kept.", "",
+                  "| variant | 30 mm: " + " / ".join(heads) + " | 80 mm: " + " / ".join(heads) + " |", "|---|---|---|"]
+        for v, r in timed.items():
+            s_ = r["sensors"]
+            lines.append(f"| {v} | " + " / ".join(_fmt(x) for x in s_["P3_30mm"]["noise_windows"]) + " | "
+                         + " / ".join(_fmt(x) for x in s_["P4_80mm"]["noise_windows"]) + " |")
+        lines.append("")
     rad = results.get("radius", {})
     if rad:
         any_ = next(iter(rad.values()))
@@ -641,6 +685,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=",".join(TASKS))
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--doc-only", action="store_true", help="only write the page from the stored runs")
+    ap.add_argument("--rerun", action="store_true", help="run the chosen tasks and variants again, stored or not")
     a = ap.parse_args(argv)
     RUNS.mkdir(parents=True, exist_ok=True)
     if (DOC / "remedies.json").exists():  # a fresh checkout keeps the committed page's runs
@@ -651,7 +696,7 @@ def main(argv=None) -> int:
                     f.write_text(json.dumps(res, indent=1))
     tasks, variants = a.only.split(","), a.variants.split(",")
     todo = [(t, v) for t in tasks for v in variants
-            if not a.doc_only and not (RUNS / f"{t}_{v.replace('+', '_')}.json").exists()]
+            if not a.doc_only and (a.rerun or not (RUNS / f"{t}_{v.replace('+', '_')}.json").exists())]
     if todo:
         with ProcessPoolExecutor(a.jobs) as ex:
             for task, variant, res in ex.map(_job, *zip(*todo)):
