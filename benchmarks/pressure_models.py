@@ -38,6 +38,9 @@ VARIANTS = {
     "memory0.8": ['method.repulsion_memory=0.8'],
     "filtered": ['method.scheme="filtered"'],
     "sound_speed40": ['method.sound_speed=40.0'],
+    "sound_speed20": ['method.sound_speed=20.0'],
+    "sound_speed20_bulk0.3": ['method.sound_speed=20.0', 'method.bulk_viscosity=0.3'],
+    "sound_speed20_bulk1": ['method.sound_speed=20.0', 'method.bulk_viscosity=1.0'],
 }
 
 PROBE = """
