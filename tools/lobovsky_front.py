@@ -121,8 +121,9 @@ def _convergence_summary(rows: list) -> list[str]:
             if len(done) >= 2 and done[-1][0] == runs[-1][0]:
                 (n1, r1), (n2, r2) = done[-2], done[-1]
                 h1, h2 = 1.0 / n1, 1.0 / n2
-                line += (f"; extrapolated to l0 → 0 at first order from H/{n1} and H/{n2}: "
-                         f"{r2['rms'] - (r1['rms'] - r2['rms']) * h2 / (h1 - h2):.3f}")
+                x = r2["rms"] - (r1["rms"] - r2["rms"]) * h2 / (h1 - h2)
+                line += (f"; extrapolated to l0 → 0 at first order from H/{n1} and H/{n2}: {x:.3f}" if x >= 0.0 else
+                         f"; from H/{n1} to H/{n2} it falls faster than first order (that extrapolation passes 0)")
             out.append(line + ".")
     if not out:
         return []
