@@ -235,7 +235,6 @@ STILL = {"still": [], "still_square": ['case.fluid_lattice="square"', 'method.fr
 
 
 DAMBREAK_3D_SPACING = 0.02  # [m]: coarse, a few minutes a run
-DAMBREAK_3D_HEIGHT = 0.45  # [m] the column's height in cases/dambreak_3d.toml
 #: issue 18 judges the 3D end-wall probe after the first impact: from the wetting plus this many
 #: t* = t √(g/H) (the lobovsky check's IMPACT_WINDOW), the impact itself left out.
 DAMBREAK_3D_IMPACT = 1.0
@@ -278,7 +277,9 @@ def _dambreak_3d(variant: str) -> dict:
     np.savez_compressed(RUNS / f"dambreak_3d_{variant.replace('+', '_')}.npz", t=t, p=p)
     t0 = wet_from(t, p, WINDOW)
     nz = pressure_noise(t, p, WINDOW, t0=t0)
-    t1 = t0 + DAMBREAK_3D_IMPACT * math.sqrt(DAMBREAK_3D_HEIGHT / 9.81)  # the first impact's end (as Lobovský's)
+    up = case.dim - 1
+    H = case.fluid[0]["max"][up] - case.fluid[0]["min"][up]  # the column's height
+    t1 = t0 + DAMBREAK_3D_IMPACT * math.sqrt(H / 9.81)  # the first impact's end (as Lobovský's)
     after = pressure_noise(t, p, WINDOW, t0=t1)
     return {**out, "wet_from_s": t0, "noise": nz["noise"], "level_pa": nz["level"], "peak_pa": float(p.max()),
             "impact_end_s": t1, "noise_after_impact": after["noise"], "level_after_impact_pa": after["level"],
@@ -520,8 +521,8 @@ def write_doc(results: dict) -> None:
                   "end-wall probe (0.02 m above the floor)", "",
                   f"dt = {_fmt(any_.get('dt'), '{:g}')} s. Noise from the time the probe is wet (the first impact "
                   f"included), and after the first impact (issue 18's target): from {DAMBREAK_3D_IMPACT:g} t* = "
-                  f"{DAMBREAK_3D_IMPACT * math.sqrt(DAMBREAK_3D_HEIGHT / 9.81) * 1e3:.0f} ms after the wetting "
-                  f"(t* = t √(g/H), H = {DAMBREAK_3D_HEIGHT:g} m: the Lobovský rows' rule) to the end.", "",
+                  f"{_fmt((any_.get('impact_end_s', math.nan) - any_.get('wet_from_s', math.nan)) * 1e3, '{:.0f}')} ms "
+                  "after the wetting (t* = t √(g/H), H the column's height: the Lobovský rows' rule) to the end.", "",
                   "| variant | status | noise from wet | noise after the first impact | lag-1 autocorrelation, zero samples "
                   "| level [Pa] | largest p [Pa] | wall [s] |",
                   "|---|---|---|---|---|---|---|---|"]
