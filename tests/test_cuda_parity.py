@@ -100,6 +100,21 @@ def test_cuda_simulator_wall_normal_divergence_on_moving_walls_matches_cpu(varia
     assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
 
 
+def test_cuda_simulator_projected_initial_pressure_matches_cpu():
+    """method.initial_pressure = 'projected' (docs/method.md eq. 53: the t = 0 pressure corrected in
+    passes with the step's own gradient, on the device, the pass arithmetic on the host) under the
+    sound speed and the bulk viscosity (eqs. 51, 52), whose steps carry that pressure on: the
+    moving-walls case, the same PPE iterations, pressure and motion as on the CPU."""
+    d = _run(2, 3, "float64", "mg_cg+moving+bulk+proj")
+    print(d)
+    assert d["types_equal"] and d["surface_equal"]
+    assert d["ppe_iterations_cuda"] == d["ppe_iterations_cpu"]
+    assert d["max_abs_pos"] <= 1e-9
+    assert d["max_abs_vel"] <= 1e-7
+    assert d["p_scale"] > 10.0
+    assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
+
+
 def test_cuda_simulator_with_the_gpu_configuration_matches_cpu():
     """The real GPU's launch configuration in the simulator (MPSFLOW_SIM_GPU_CONFIG=1): 256 threads
     per block, a 1024-thread scan, shared-memory block reductions in the PCG dot products and maxima;

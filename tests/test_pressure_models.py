@@ -190,7 +190,8 @@ def test_scheme_sets_the_models_and_a_given_key_wins():
         load_case(CASES / "dambreak_2d.toml", overrides=['method.scheme="best"'])
 
 
-@pytest.mark.parametrize("scheme", ["shifted", "filtered", "sound_speed=20", "sound_speed=20,bulk_viscosity=1.0"])
+@pytest.mark.parametrize("scheme", ["shifted", "filtered", "sound_speed=20", "sound_speed=20,bulk_viscosity=1.0",
+                                    'sound_speed=20,bulk_viscosity=0.3,initial_pressure="projected"'])
 def test_the_schemes_keep_the_still_tank_hydrostatic(scheme):
     """method.scheme = 'shifted' and 'filtered', method.sound_speed = 20 m/s, alone and with
     method.bulk_viscosity = 1 m²/s, on the shipped 2D still tank for 0.3 s: the mean pressure error
@@ -207,6 +208,28 @@ def test_the_schemes_keep_the_still_tank_hydrostatic(scheme):
     assert r["error"] < 0.01
     assert r["displacement"].max() < 0.5
     assert r["lost"] == 0
+
+
+@pytest.mark.parametrize("initial", ["ppe", "projected"])
+def test_the_projected_start_gives_the_released_column_its_push_under_the_sound_speed(initial):
+    """The 2D dam break's column (a = 0.15 m, H = 2a) at l0 = a/20 with c = 20 m/s (eq. 51), read
+    at 2 ms like the collapse-onset check: its mean x-acceleration within 2 % of potential flow's
+    t = 0+ value with the t = 0 pressure projected (eq. 53). From the plain t = 0 solve it is
+    about 6 % short and stays so, since under (51) the pressure remembers the start: asserted
+    too, as the measured reason for the option."""
+    from mpsflow.run import check_stability
+    from mpsflow.validation.analysis import column_onset_run
+
+    case = load_case(CASES / "dambreak_2d.toml", spacing=0.15 / 20,
+                     overrides=["method.sound_speed=20.0", f'method.initial_pressure="{initial}"'])
+    r = column_onset_run(case, 0.002, check=check_stability)
+    err = abs(r["mean"][0] / r["mean_exact"][0] - 1.0)
+    print(f"{initial}: mean x-acceleration at 2 ms off by {err:.4f}, pressure RMS {r['error']:.4f} ρgH")
+    if initial == "projected":
+        assert err < 0.02
+        assert r["error"] < 0.01
+    else:
+        assert err > 0.04
 
 
 def _ringing_tank(bulk_viscosity: float):

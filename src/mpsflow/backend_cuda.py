@@ -921,6 +921,30 @@ class CudaBackend:
         """P~ of docs/method.md eq. (41) set to the pressure (the start of a run)."""
         s.pmem.copy_to_device(s.pressure)
 
+    def pressure_to_host(self, s) -> np.ndarray:
+        """A float64 copy of the pressure."""
+        return s.pressure.copy_to_host().astype(np.float64)
+
+    def pressure_from_host(self, s, values):
+        s.pressure.copy_to_device(np.ascontiguousarray(values, dtype=self.dtype))
+
+    def clip_pressure(self, s):
+        """The solve's last stage on the present pressure: 0 off the unknowns, negatives clipped if
+        the case clips."""
+        k_clip_and_zero[_blocks(s.n), TPB](s.pressure, s.bc, s.params.clip)
+
+    def correct_predicted_velocity(self, s):
+        """V* - dt/rho <grad P> (eq. 14, at r*) in place of V* for the next PPE assembly; V* kept
+        aside until :meth:`restore_predicted_velocity` (docs/method.md eq. 53)."""
+        pm = s.params
+        k_gradient_correction[_blocks(s.n), TPB](s.pos_star, s.vel_star, s.pressure, s.ptype, *self._nbr(s), pm.re_n,
+                                                 pm.d_over_n0, pm.gradient_form, pm.consts.n0, pm.dim, pm.dt, pm.rho,
+                                                 pm.ds_dist, s.pmem, pm.repulsion_memory, s.vel_tmp)
+        s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
+
+    def restore_predicted_velocity(self, s):
+        s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
+
     def relax_pressure_memory(self, s):
         """docs/method.md eq. (52): the bulk viscosity's remembered pressure follows the solved one."""
         k_relax_memory[_blocks(s.n), TPB](s.pressure, s.pmem, s.params.bulk_relaxation)

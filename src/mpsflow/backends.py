@@ -212,6 +212,30 @@ class CpuBackend:
         """P~ of docs/method.md eq. (41) set to the pressure (the start of a run)."""
         s.p.pressure_memory[:] = s.p.pressure
 
+    def pressure_to_host(self, s: CpuState) -> np.ndarray:
+        """A float64 copy of the pressure."""
+        return s.p.pressure.astype(np.float64)
+
+    def pressure_from_host(self, s: CpuState, values: np.ndarray):
+        s.p.pressure[:] = values
+
+    def clip_pressure(self, s: CpuState):
+        """The solve's last stage on the present pressure: 0 off the unknowns, negatives clipped if
+        the case clips."""
+        k.clip_and_zero(s.p.pressure, s.bc, s.params.clip)
+
+    def correct_predicted_velocity(self, s: CpuState):
+        """V* - dt/rho <grad P> (eq. 14, at r*) in place of V* for the next PPE assembly; V* kept
+        aside until :meth:`restore_predicted_velocity` (docs/method.md eq. 53)."""
+        pm = s.params
+        k.gradient_correction(s.pos_star, s.vel_star, s.p.pressure, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count,
+                              1, pm.re_n, pm.d_over_n0, pm.gradient_form, pm.consts.n0, pm.dim, pm.dt, pm.rho, pm.ds_dist,
+                              s.p.pressure_memory, pm.repulsion_memory, s.vel_tmp)
+        s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
+
+    def restore_predicted_velocity(self, s: CpuState):
+        s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
+
     def relax_pressure_memory(self, s: CpuState):
         """docs/method.md eq. (52): the bulk viscosity's remembered pressure follows the solved one."""
         k.relax_memory(s.p.pressure, s.p.pressure_memory, s.params.bulk_relaxation)

@@ -88,6 +88,7 @@ class Parameters:
     repulsion_memory: float = 0.0  # alpha of eq. (41); 0: the paper's (5)
     sound_speed: float = 0.0  # c of eq. (51) [m/s]; 0: incompressible (the paper's)
     bulk_viscosity: float = 0.0  # nu_b of eq. (52) [m^2/s]; 0: none
+    initial_projection: bool = False  # method.initial_pressure = "projected": eq. (53) at t = 0
 
     @property
     def precondition(self) -> bool:
@@ -175,6 +176,7 @@ class Parameters:
             shifting_cap=m["shifting_cap"] * l0,
             ds_dist=m["ds_distance"] * l0 if m["dynamic_stabilisation"] else 0.0,
             repulsion_memory=m["repulsion_memory"], sound_speed=m["sound_speed"], bulk_viscosity=m["bulk_viscosity"],
+            initial_projection=m["initial_pressure"] == "projected",
         )
 
 
@@ -350,7 +352,9 @@ class Simulation:
         pressure at t = 0"): the first step's PPE, eq. (11)-(13) from V^0 and r^0 with nothing
         moved, with its divergence source alone (gamma = 0) and no compressibility (eq. 51): the
         t = 0+ pressure of the incompressible fluid (hydrostatic in still water, the potential-flow field of a released
-        column). Returns the solve's statistics."""
+        column). With ``method.initial_pressure = "projected"``, that pressure is then made
+        consistent with the step's gradient (eq. 53). Returns the solves' statistics (iterations
+        summed over the passes)."""
         st = StepStats(step=0, time=self.time)
         s = self.state
         self.backend.initial_state(s)
@@ -361,8 +365,40 @@ class Simulation:
         try:
             self.backend.assemble_pressure_equation(s)
             st.ppe_iterations, st.ppe_residual = self.backend.solve_pressure(s)
+            if params.initial_projection:
+                self._project_initial_pressure(st)
         finally:
             s.params = params
         self.backend.number_density_and_free_surface(s, at_star=False)  # flags at r^0 again
         self.backend.remember_pressure(s)  # eq. (41)'s P~ starts at the t = 0 pressure
         return st
+
+    PROJECTION_TOLERANCE = 1e-3  # eq. (53): passes stop once |dP| <= this |P| ...
+    PROJECTION_PASSES = 40  # ... or after this many
+
+    def _project_initial_pressure(self, st: StepStats):
+        """docs/method.md eq. (53): passes P <- P + dP, <lap dP> = (rho/dt) <div (V* - dt/rho <grad P>)>
+        (the divergence source alone, nothing moved, no clipping of dP), until the velocity the
+        step's gradient leaves has no divergence left for the next solve to take out. Runs inside
+        :meth:`initialise_pressure`'s parameters (gamma = 0, no compressibility)."""
+        s, be = self.state, self.backend
+        unclipped = dataclasses.replace(s.params, clip=False)
+        clipped = s.params
+        for _ in range(self.PROJECTION_PASSES):
+            before = be.pressure_to_host(s)
+            be.remember_pressure(s)  # eq. (41)'s gradient reads P~ = P
+            be.correct_predicted_velocity(s)
+            s.params = unclipped
+            try:
+                be.assemble_pressure_equation(s)
+                be.pressure_from_host(s, np.zeros_like(before))
+                it, st.ppe_residual = be.solve_pressure(s)
+            finally:
+                s.params = clipped
+                be.restore_predicted_velocity(s)
+            st.ppe_iterations += it
+            change = be.pressure_to_host(s)
+            be.pressure_from_host(s, before + change)
+            be.clip_pressure(s)
+            if np.linalg.norm(change) <= self.PROJECTION_TOLERANCE * np.linalg.norm(before):
+                break
