@@ -190,8 +190,7 @@ def test_scheme_sets_the_models_and_a_given_key_wins():
         load_case(CASES / "dambreak_2d.toml", overrides=['method.scheme="best"'])
 
 
-@pytest.mark.parametrize("scheme", ["shifted", "filtered", "sound_speed=20", "sound_speed=20,bulk_viscosity=1.0",
-                                    'sound_speed=20,bulk_viscosity=0.3,initial_pressure="projected"'])
+@pytest.mark.parametrize("scheme", ["shifted", "filtered", "sound_speed=20", "sound_speed=20,bulk_viscosity=1.0"])
 def test_the_schemes_keep_the_still_tank_hydrostatic(scheme):
     """method.scheme = 'shifted' and 'filtered', method.sound_speed = 20 m/s, alone and with
     method.bulk_viscosity = 1 m²/s, on the shipped 2D still tank for 0.3 s: the mean pressure error
@@ -230,6 +229,41 @@ def test_the_projected_start_gives_the_released_column_its_push_under_the_sound_
         assert r["error"] < 0.01
     else:
         assert err > 0.04
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_projected_start_of_still_water_on_the_square_lattice_is_hydrostatic(dim):
+    """The shipped still tanks on the square lattice with c = 20 m/s: the projected t = 0 pressure
+    (eq. 53) within 1 % of ρ g (h - z) on average below 3 l0 (measured 0.07 % in 2D, 0.2 % in 3D;
+    the plain solve is 1.1 % / 9.9 % off there, asserted above 1 % as the measured reason), and the
+    close-packed lattice, where the projection leaves still water far from hydrostatic, refused
+    naming the key."""
+    from mpsflow.backends import make_backend
+    from mpsflow.run import build_particles
+    from mpsflow.timestep import Simulation
+
+    def start_error(start):
+        case = load_case(CASES / f"hydrostatic_{dim}d.toml", overrides=[
+            'case.fluid_lattice="square"', "method.sound_speed=20.0", f'method.initial_pressure="{start}"'])
+        particles, domain = build_particles(case)
+        sim = Simulation(case, particles, domain, backend=make_backend("cpu", "float64"))
+        st = sim.initialise_pressure()
+        p = sim.fetch()
+        fluid = p.ptype == FLUID
+        z = p.pos[dim - 1, fluid]
+        top = z.max() + 0.5 * case.l0
+        deep = (top - z) > 3.0 * case.l0
+        return float(np.mean(np.abs(p.pressure[fluid] / (1000.0 * 9.81) - (top - z))[deep]) / top), st
+
+    projected, st = start_error("projected")
+    plain, _ = start_error("ppe")
+    print(f"{dim}D square-lattice still tank at t = 0: projected {projected:.4f}, plain {plain:.4f} ρgh "
+          f"({st.projection_passes} passes)")
+    assert projected < 0.01
+    assert plain > 0.01
+    assert 0 < st.projection_passes < 40
+    with pytest.raises(CaseError, match=r"\[method.initial_pressure\].*close-packed"):
+        load_case(CASES / "hydrostatic_2d.toml", overrides=['method.initial_pressure="projected"'])
 
 
 def _ringing_tank(bulk_viscosity: float):

@@ -293,3 +293,18 @@ def test_validate_set_checks_its_method_keys_together(tmp_path, capsys):
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "--set method.bulk_viscosity=0.3" in err
     assert "Traceback" not in err and not out.exists()
+
+
+def test_a_check_whose_case_refuses_the_report_settings_fails_and_the_suite_goes_on(tmp_path):
+    """``mpsflow validate --set`` with a setting one check's case refuses (the projected start on
+    the still tank's close-packed lattice, docs/method.md eq. 53): that check fails with the refusal
+    as its note, one line in the log, no traceback."""
+    from mpsflow.validation.suite import Suite
+
+    lines = []
+    suite = Suite(tmp_path, "quick", method=('method.initial_pressure="projected"',))
+    suite.log = lines.append
+    rec = suite.run_check("hydrostatic_2d")
+    assert rec["passed"] is False
+    assert "[method.initial_pressure]" in rec["notes"] and "close-packed" in rec["notes"]
+    assert any("hydrostatic_2d: refused:" in line for line in lines)

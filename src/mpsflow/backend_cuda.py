@@ -925,6 +925,10 @@ class CudaBackend:
         """A float64 copy of the pressure."""
         return s.pressure.copy_to_host().astype(np.float64)
 
+    def source_to_host(self, s) -> np.ndarray:
+        """A float64 copy of the assembled PPE's right-hand side."""
+        return s.b.copy_to_host().astype(np.float64)
+
     def pressure_from_host(self, s, values):
         s.pressure.copy_to_device(np.ascontiguousarray(values, dtype=self.dtype))
 

@@ -216,6 +216,10 @@ class CpuBackend:
         """A float64 copy of the pressure."""
         return s.p.pressure.astype(np.float64)
 
+    def source_to_host(self, s: CpuState) -> np.ndarray:
+        """A float64 copy of the assembled PPE's right-hand side."""
+        return s.b.astype(np.float64)
+
     def pressure_from_host(self, s: CpuState, values: np.ndarray):
         s.p.pressure[:] = values
 

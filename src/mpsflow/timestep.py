@@ -46,6 +46,7 @@ class StepStats:
     lost_particles: int = 0
     neighbour_rebuilds: int = 0
     neighbour_list_reused: bool = False  # this step ran on an earlier step's list (Verlet reuse)
+    projection_passes: int = 0  # t = 0 only: the passes of eq. (53) (method.initial_pressure = "projected")
 
 
 @dataclass
@@ -373,32 +374,48 @@ class Simulation:
         self.backend.remember_pressure(s)  # eq. (41)'s P~ starts at the t = 0 pressure
         return st
 
-    PROJECTION_TOLERANCE = 1e-3  # eq. (53): passes stop once |dP| <= this |P| ...
+    PROJECTION_TOLERANCE = 1e-3  # eq. (53): passes stop once the pass changes P by <= this |P| ...
     PROJECTION_PASSES = 40  # ... or after this many
 
     def _project_initial_pressure(self, st: StepStats):
-        """docs/method.md eq. (53): passes P <- P + dP, <lap dP> = (rho/dt) <div (V* - dt/rho <grad P>)>
-        (the divergence source alone, nothing moved, no clipping of dP), until the velocity the
+        """docs/method.md eq. (53): passes P <- P + w dP, <lap dP> = (rho/dt) <div (V* - dt/rho <grad P>)>
+        (the divergence source alone, nothing moved, dP not clipped), w in (0, 1] the step that
+        leaves the least divergence (a second assembly at P + dP; the PPE's Laplacian can
+        overshoot the divergence of the gradient, as in the still tank), until the velocity the
         step's gradient leaves has no divergence left for the next solve to take out. Runs inside
         :meth:`initialise_pressure`'s parameters (gamma = 0, no compressibility)."""
         s, be = self.state, self.backend
         unclipped = dataclasses.replace(s.params, clip=False)
         clipped = s.params
-        for _ in range(self.PROJECTION_PASSES):
-            before = be.pressure_to_host(s)
+
+        def divergence_source(pressure):
+            """The PPE source of V* - dt/rho <grad P> (and its matrix) for ``pressure``."""
+            be.pressure_from_host(s, pressure)
             be.remember_pressure(s)  # eq. (41)'s gradient reads P~ = P
             be.correct_predicted_velocity(s)
-            s.params = unclipped
             try:
                 be.assemble_pressure_equation(s)
+            finally:
+                be.restore_predicted_velocity(s)
+            return be.source_to_host(s)
+
+        for _ in range(self.PROJECTION_PASSES):
+            before = be.pressure_to_host(s)
+            s.params = unclipped
+            try:
+                b0 = divergence_source(before)
                 be.pressure_from_host(s, np.zeros_like(before))
                 it, st.ppe_residual = be.solve_pressure(s)
+                change = be.pressure_to_host(s)
+                db = divergence_source(before + change) - b0
             finally:
                 s.params = clipped
-                be.restore_predicted_velocity(s)
             st.ppe_iterations += it
-            change = be.pressure_to_host(s)
-            be.pressure_from_host(s, before + change)
+            st.projection_passes += 1
+            w = 1.0 if not np.any(db) else float(np.clip(-np.dot(b0, db) / np.dot(db, db), 0.0, 1.0))
+            be.pressure_from_host(s, before + w * change)
             be.clip_pressure(s)
-            if np.linalg.norm(change) <= self.PROJECTION_TOLERANCE * np.linalg.norm(before):
+            # converged once the pressure itself stops changing (a correction the clipping takes
+            # back, where the consistent pressure would be negative, is no change)
+            if np.linalg.norm(be.pressure_to_host(s) - before) <= self.PROJECTION_TOLERANCE * np.linalg.norm(before):
                 break

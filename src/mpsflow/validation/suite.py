@@ -165,6 +165,7 @@ class Suite:
 
     def run_check(self, name: str) -> dict:
         fn = self.check_function(name)
+        from ..config import CaseError
         from ..run import Unstable
 
         t0 = time.perf_counter()
@@ -175,6 +176,11 @@ class Suite:
                    "metrics": [metric("runs finished without going unstable", 0.0, "", 1.0, ">=")],
                    "notes": f"unstable: {e}"}
             self.log(f"  {name}: unstable: {e}")
+        except CaseError as e:  # the report's settings are refused by one of the check's cases: it fails, the suite goes on
+            rec = {"title": f"{name}: a case refused the report's settings", "settings": {}, "figures": [],
+                   "metrics": [metric("the check's cases accept the report's settings", 0.0, "", 1.0, ">=")],
+                   "notes": f"refused: {e}"}
+            self.log(f"  {name}: refused: {e}")
         rec = {"name": name, **rec, "runtime_s": time.perf_counter() - t0}
         verdicts = [m["passed"] for m in rec["metrics"] if m["passed"] is not None]
         rec["passed"] = all(verdicts) if verdicts else None
