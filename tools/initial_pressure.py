@@ -21,7 +21,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from mpsflow.config import load_case  # noqa: E402
+from mpsflow.config import CaseError, load_case  # noqa: E402
 from mpsflow.particles import FLUID  # noqa: E402
 from mpsflow.run import build_particles  # noqa: E402
 from mpsflow.timestep import Simulation  # noqa: E402
@@ -54,7 +54,11 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|---|")
     for name in args.cases.split(","):
         for start in ("ppe", "projected"):
-            mean, worst, its, passes = start_error(name, start, args.set)
+            try:
+                mean, worst, its, passes = start_error(name, start, args.set)
+            except CaseError as e:  # the projected start on the close-packed lattice
+                print(f"| {name} | {start} | refused: {str(e).split(': ', 1)[-1]} | | | |")
+                continue
             print(f"| {name} | {start} | {mean:.4f} | {worst:.4f} | {its} | {passes} |")
     return 0
 
