@@ -100,12 +100,15 @@ def test_cuda_simulator_wall_normal_divergence_on_moving_walls_matches_cpu(varia
     assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
 
 
-def test_cuda_simulator_projected_initial_pressure_matches_cpu():
+@pytest.mark.parametrize("dim,variant", [(2, "moving+bulk+proj"), (2, "moving+bulk+proj+inc"), (3, "comp+inc")])
+def test_cuda_simulator_projected_start_and_pressure_increment_match_cpu(dim, variant):
     """method.initial_pressure = 'projected' (docs/method.md eq. 53: the t = 0 pressure corrected in
-    passes with the step's own gradient, on the device, the pass arithmetic on the host) under the
-    sound speed and the bulk viscosity (eqs. 51, 52), whose steps carry that pressure on: the
-    moving-walls case, the same PPE iterations, pressure and motion as on the CPU."""
-    d = _run(2, 3, "float64", "mg_cg+moving+bulk+proj")
+    passes with the step's own gradient, on the device, the pass arithmetic on the host) and
+    method.pressure_increment (eq. 54: the PPE of the step's increment, the last pressure kept and
+    added back on the device), under the sound speed, with and without the bulk viscosity (eqs. 51,
+    52): the moving-walls case (2D) and the block (3D), the same PPE iterations, pressure and
+    motion as on the CPU."""
+    d = _run(dim, 3, "float64", f"mg_cg+{variant}")
     print(d)
     assert d["types_equal"] and d["surface_equal"]
     assert d["ppe_iterations_cuda"] == d["ppe_iterations_cpu"]

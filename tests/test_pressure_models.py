@@ -191,7 +191,7 @@ def test_scheme_sets_the_models_and_a_given_key_wins():
 
 
 @pytest.mark.parametrize("scheme", ["shifted", "filtered", "sound_speed=20", "sound_speed=20,bulk_viscosity=1.0",
-                                    'sound_speed=20,bulk_viscosity=0.3,initial_pressure="projected"'])
+                                    'sound_speed=20,bulk_viscosity=0.3,initial_pressure="projected",pressure_increment=true'])
 def test_the_schemes_keep_the_still_tank_hydrostatic(scheme):
     """method.scheme = 'shifted' and 'filtered', method.sound_speed = 20 m/s, alone and with
     method.bulk_viscosity = 1 m²/s, on the shipped 2D still tank for 0.3 s: the mean pressure error
@@ -230,6 +230,37 @@ def test_the_projected_start_gives_the_released_column_its_push_under_the_sound_
         assert r["error"] < 0.01
     else:
         assert err > 0.04
+
+
+def test_the_pressure_increment_keeps_the_3d_column_consistent_under_the_sound_speed():
+    """The 3D dam break's column (cases/dambreak_3d.toml, a = H = 0.45 m) at l0 = a/18 with
+    c = 20 m/s, nu_b = 0.3 m²/s (eqs. 51, 52) and the projected start (53), read at 7.5 ms like the
+    collapse-onset check: with the PPE of the increment (eq. 54) its mean accelerations are within
+    the check's 2 % of potential flow and its pressure within 1 % of ρ g H. Without (54) each step
+    blends the plain PPE's inconsistent answer back in, and the vertical one drifts to 2.7 %
+    (docs/method.md)."""
+    from mpsflow.run import check_stability
+    from mpsflow.validation.analysis import column_onset_run
+
+    case = load_case(CASES / "dambreak_3d.toml", spacing=0.45 / 18,
+                     overrides=["method.sound_speed=20.0", "method.bulk_viscosity=0.3",
+                                'method.initial_pressure="projected"', "method.pressure_increment=true"])
+    r = column_onset_run(case, 0.0075, check=check_stability)
+    err = np.abs(r["mean"] / r["mean_exact"] - 1.0)
+    print(f"3D column at 7.5 ms: mean accelerations off by {err[0]:.4f} (x), {err[1]:.4f} (up); "
+          f"pressure RMS {r['error']:.4f} ρgH")
+    assert err.max() < 0.02
+    assert r["error"] < 0.01
+
+
+def test_the_pressure_increment_needs_the_sound_speed_and_not_the_memory():
+    """method.pressure_increment is a form of eq. (51): without the sound speed, or with the
+    repulsion memory, the case is refused naming the key."""
+    with pytest.raises(CaseError, match=r"\[method.pressure_increment\].*method.sound_speed"):
+        load_case(CASES / "dambreak_2d.toml", overrides=["method.pressure_increment=true"])
+    with pytest.raises(CaseError, match=r"\[method.pressure_increment\].*method.repulsion_memory"):
+        load_case(CASES / "dambreak_2d.toml", overrides=["method.pressure_increment=true", "method.sound_speed=20.0",
+                                                          "method.repulsion_memory=0.8"])
 
 
 def _ringing_tank(bulk_viscosity: float):

@@ -107,6 +107,9 @@ VARIANTS = {
     **{f"c{c}+bv{b}": [f"method.sound_speed={c}.0", f"method.bulk_viscosity={b}"]
        for c in (20, 40, 80) for b in ("0.1", "0.3", "1", "3")},
     "c20+bv0.3+proj": ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", 'method.initial_pressure="projected"'],
+    "c20+bv0.3+proj+inc": ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", 'method.initial_pressure="projected"',
+                           "method.pressure_increment=true"],
+    "c20+proj+inc": ["method.sound_speed=20.0", 'method.initial_pressure="projected"', "method.pressure_increment=true"],
     "c20+hs": ["method.sound_speed=20.0", 'method.divergence="hs"'],
     "c20+bv0.3+hs": ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", 'method.divergence="hs"'],
     "c20+bv1+hs": ["method.sound_speed=20.0", "method.bulk_viscosity=1", 'method.divergence="hs"'],

@@ -497,6 +497,13 @@ def relax_memory(pressure, memory, w):
 
 
 @njit(parallel=True, cache=True)
+def pressure_sum(a, b, sign, out):
+    """docs/method.md eq. (54) on every particle (:func:`operators.pressure_sum`)."""
+    for i in prange(out.shape[0]):
+        op.pressure_sum(i, a, b, sign, out)
+
+
+@njit(parallel=True, cache=True)
 def clip_and_zero(pressure, bc, clip):
     """P = 0 off the unknowns (surface, dummy, lost); optionally P = max(P, 0)."""
     for i in prange(pressure.shape[0]):

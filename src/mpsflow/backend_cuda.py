@@ -254,6 +254,13 @@ def k_relax_memory(pressure, memory, w):
 
 
 @cuda.jit
+def k_pressure_sum(a, b, sign, out):
+    i = cuda.grid(1)
+    if i < out.shape[0]:
+        op.pressure_sum(i, a, b, sign, out)
+
+
+@cuda.jit
 def k_clip_and_zero(pressure, bc, clip):
     i = cuda.grid(1)
     if i < pressure.shape[0]:
@@ -944,6 +951,36 @@ class CudaBackend:
 
     def restore_predicted_velocity(self, s):
         s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
+
+    def begin_pressure_increment(self, s):
+        """docs/method.md eq. (54), before the PPE's assembly: the last pressure P^n on the unknowns,
+        kept; V* - dt/rho <grad P^n> in place of V*; the compressibility term's memory taken relative
+        to P^n (P~ - P^n with the bulk viscosity, else 0 in the pressure it reads)."""
+        nb_ = _blocks(s.n)
+        k_clip_and_zero[nb_, TPB](s.pressure, s.bc, False)
+        if getattr(s, "last_pressure", None) is None:
+            s.last_pressure = cuda.device_array_like(s.pressure)
+            s.kept_memory = cuda.device_array_like(s.pmem)
+        s.last_pressure.copy_to_device(s.pressure)
+        self.correct_predicted_velocity(s)
+        if s.params.bulk_relaxation > 0.0:
+            s.kept_memory.copy_to_device(s.pmem)
+            k_pressure_sum[nb_, TPB](s.kept_memory, s.last_pressure, -1.0, s.pmem)
+        else:
+            k_pressure_sum[nb_, TPB](s.last_pressure, s.last_pressure, -1.0, s.pressure)
+
+    def end_pressure_increment_assembly(self, s):
+        """After the assembly: V* and P~ back; the increment's warm start 0."""
+        self.restore_predicted_velocity(s)
+        if s.params.bulk_relaxation > 0.0:
+            s.pmem.copy_to_device(s.kept_memory)
+        k_pressure_sum[_blocks(s.n), TPB](s.last_pressure, s.last_pressure, -1.0, s.pressure)
+
+    def add_pressure_increment(self, s):
+        """P^{n+1} = P^n + the solved increment, then the solve's clipping."""
+        nb_ = _blocks(s.n)
+        k_pressure_sum[nb_, TPB](s.last_pressure, s.pressure, 1.0, s.pressure)
+        k_clip_and_zero[nb_, TPB](s.pressure, s.bc, s.params.clip)
 
     def relax_pressure_memory(self, s):
         """docs/method.md eq. (52): the bulk viscosity's remembered pressure follows the solved one."""

@@ -77,6 +77,8 @@ class CpuState:
     multigrid: object = None
     upper: object = None  # backend_cpu.UpperTriangle: the PPE matrix's upper half for CG's products
     pos_build: np.ndarray = None  # positions the neighbour list was built at
+    last_pressure: np.ndarray = None  # eq. (54): P^n within a step
+    kept_memory: np.ndarray = None  # eq. (54): P~ within the assembly
 
 
 class CpuBackend:
@@ -235,6 +237,34 @@ class CpuBackend:
 
     def restore_predicted_velocity(self, s: CpuState):
         s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
+
+    def begin_pressure_increment(self, s: CpuState):
+        """docs/method.md eq. (54), before the PPE's assembly: the last pressure P^n on the unknowns,
+        kept; V* - dt/rho <grad P^n> in place of V*; the compressibility term's memory taken relative
+        to P^n (P~ - P^n with the bulk viscosity, else 0 in the pressure it reads)."""
+        k.clip_and_zero(s.p.pressure, s.bc, False)
+        if s.last_pressure is None or s.last_pressure.shape != s.p.pressure.shape:
+            s.last_pressure = np.empty_like(s.p.pressure)
+            s.kept_memory = np.empty_like(s.p.pressure_memory)
+        np.copyto(s.last_pressure, s.p.pressure)
+        self.correct_predicted_velocity(s)
+        if s.params.bulk_relaxation > 0.0:
+            np.copyto(s.kept_memory, s.p.pressure_memory)
+            k.pressure_sum(s.kept_memory, s.last_pressure, -1.0, s.p.pressure_memory)
+        else:
+            k.pressure_sum(s.last_pressure, s.last_pressure, -1.0, s.p.pressure)
+
+    def end_pressure_increment_assembly(self, s: CpuState):
+        """After the assembly: V* and P~ back; the increment's warm start 0."""
+        self.restore_predicted_velocity(s)
+        if s.params.bulk_relaxation > 0.0:
+            np.copyto(s.p.pressure_memory, s.kept_memory)
+        k.pressure_sum(s.last_pressure, s.last_pressure, -1.0, s.p.pressure)
+
+    def add_pressure_increment(self, s: CpuState):
+        """P^{n+1} = P^n + the solved increment, then the solve's clipping."""
+        k.pressure_sum(s.last_pressure, s.p.pressure, 1.0, s.p.pressure)
+        k.clip_and_zero(s.p.pressure, s.bc, s.params.clip)
 
     def relax_pressure_memory(self, s: CpuState):
         """docs/method.md eq. (52): the bulk viscosity's remembered pressure follows the solved one."""

@@ -645,6 +645,13 @@ def relax_memory(i, pressure, memory, w):
 
 
 @register_jitable
+def pressure_sum(i, a, b, sign, out):
+    """out_i = a_i + sign b_i: docs/method.md eq. (54)'s increment added to the last pressure
+    (sign 1) and its remembered pressure taken relative to it (sign -1)."""
+    out[i] = a[i] + sign * b[i]
+
+
+@register_jitable
 def new_velocity(i, pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form, n0, dim,
                  dt, rho, ds_dist, memory, alpha):
     """docs/method.md eq. (14) with the gradient ``form`` (5), (34) or (39), plus the dynamic

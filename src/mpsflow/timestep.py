@@ -89,6 +89,7 @@ class Parameters:
     sound_speed: float = 0.0  # c of eq. (51) [m/s]; 0: incompressible (the paper's)
     bulk_viscosity: float = 0.0  # nu_b of eq. (52) [m^2/s]; 0: none
     initial_projection: bool = False  # method.initial_pressure = "projected": eq. (53) at t = 0
+    pressure_increment: bool = False  # method.pressure_increment: eq. (54), with the sound speed
 
     @property
     def precondition(self) -> bool:
@@ -177,6 +178,7 @@ class Parameters:
             ds_dist=m["ds_distance"] * l0 if m["dynamic_stabilisation"] else 0.0,
             repulsion_memory=m["repulsion_memory"], sound_speed=m["sound_speed"], bulk_viscosity=m["bulk_viscosity"],
             initial_projection=m["initial_pressure"] == "projected",
+            pressure_increment=m["pressure_increment"],
         )
 
 
@@ -305,12 +307,29 @@ class Simulation:
         self.backend.number_density_and_free_surface(self.state)
 
     def assemble_pressure_equation(self):
-        self.backend.assemble_pressure_equation(self.state)
+        """The PPE of the step; with ``method.pressure_increment`` the PPE of its increment (eq. 54)."""
+        if self.params.pressure_increment:
+            self.backend.begin_pressure_increment(self.state)
+            try:
+                self.backend.assemble_pressure_equation(self.state)
+            finally:
+                self.backend.end_pressure_increment_assembly(self.state)
+        else:
+            self.backend.assemble_pressure_equation(self.state)
 
     def solve_pressure(self, st: StepStats):
-        st.ppe_iterations, st.ppe_residual = self.backend.solve_pressure(self.state)
+        s = self.state
+        if self.params.pressure_increment:  # eq. (54): the increment is not clipped, the sum is
+            params, s.params = s.params, dataclasses.replace(s.params, clip=False)
+            try:
+                st.ppe_iterations, st.ppe_residual = self.backend.solve_pressure(s)
+            finally:
+                s.params = params
+            self.backend.add_pressure_increment(s)
+        else:
+            st.ppe_iterations, st.ppe_residual = self.backend.solve_pressure(s)
         if self.params.bulk_relaxation > 0.0:  # eq. (52): the remembered pressure follows
-            self.backend.relax_pressure_memory(self.state)
+            self.backend.relax_pressure_memory(s)
 
     def correct_velocity_and_position(self, st: StepStats):
         st.max_speed, st.surface_particles = self.backend.correct_velocity_and_position(self.state, walls=self.walls)

@@ -23,7 +23,7 @@ def tiny_case(dim: int, solver: str = "jacobi_cg"):
     method.shifting = 'fickian' (eqs. 37, 38); '+diff' method.pressure_gradient = 'difference' (eq. 39);
     '+cwall' method.divergence = 'corrected_walls'; '+call' method.divergence = 'corrected_all' with
     method.source = 'mixed_bulk' (eqs. 44, 45); '+wn' method.divergence = 'wall_normal' (eqs. 46-48); '+wnc'
-    method.divergence = 'wall_normal_corrected' with method.source = 'mixed_bulk_surface' (eqs. 49, 50); '+comp' method.sound_speed = 20 m/s (eq. 51); '+bulk' that and method.bulk_viscosity = 0.3 m²/s (eq. 52); '+proj' method.initial_pressure = 'projected' (eq. 53); '+ds' method.dynamic_stabilisation with d = 0.95 l0 (eq. 40); '+mem' method.repulsion_memory = 0.8
+    method.divergence = 'wall_normal_corrected' with method.source = 'mixed_bulk_surface' (eqs. 49, 50); '+comp' method.sound_speed = 20 m/s (eq. 51); '+bulk' that and method.bulk_viscosity = 0.3 m²/s (eq. 52); '+proj' method.initial_pressure = 'projected' (eq. 53); '+inc' method.pressure_increment (eq. 54); '+ds' method.dynamic_stabilisation with d = 0.95 l0 (eq. 40); '+mem' method.repulsion_memory = 0.8
     (eq. 41); '+moving' (2D) lifts a gate out of the water (an obstacle in linear motion) in a tank that
     oscillates sideways (harmonic)."""
     raw = _tiny_raw(dim)
@@ -47,6 +47,8 @@ def tiny_case(dim: int, solver: str = "jacobi_cg"):
             raw["method"] |= {"sound_speed": 20.0, "bulk_viscosity": 0.3}
         elif extra == "proj":
             raw["method"]["initial_pressure"] = "projected"
+        elif extra == "inc":
+            raw["method"]["pressure_increment"] = True
         elif extra == "kg":
             raw["method"] |= {"divergence": "hs", "source": "ecs", "laplacian": "hl", "pressure_gradient": "corrected"}
         elif extra == "shift":
@@ -112,6 +114,8 @@ def main():
         print(json.dumps(compare(3, 3, "float64", "mg_cg+call")), flush=True)
         print(json.dumps(compare(3, 3, "float64", "mg_cg+wn")), flush=True)
         print(json.dumps(compare(2, 3, "float64", "mg_cg+moving+bulk+proj")), flush=True)
+        print(json.dumps(compare(2, 3, "float64", "mg_cg+moving+bulk+proj+inc")), flush=True)
+        print(json.dumps(compare(3, 3, "float64", "mg_cg+comp+inc")), flush=True)
         return
     dim, steps = int(sys.argv[1]), int(sys.argv[2])
     precision = sys.argv[3] if len(sys.argv) > 3 else "float64"
