@@ -364,7 +364,12 @@ def _still(variant: str, task: str = "still") -> dict:
     from mpsflow.run import check_stability
     from mpsflow.validation.analysis import hydrostatic_run
 
-    case = load_case(ROOT / "cases" / "hydrostatic_2d.toml", overrides=STILL[task] + VARIANTS[variant])
+    from mpsflow.config import CaseError
+
+    try:
+        case = load_case(ROOT / "cases" / "hydrostatic_2d.toml", overrides=STILL[task] + VARIANTS[variant])
+    except CaseError as e:  # a model the lattice refuses (the projected start on the close-packed one)
+        return {"status": "refused: " + str(e).split(": ", 1)[-1]}
     try:
         r = hydrostatic_run(case, t_end=1.0, check=check_stability)
     except Exception as e:
