@@ -381,7 +381,7 @@ class Simulation:
         """docs/method.md eq. (53): passes P <- P + w dP, <lap dP> = (rho/dt) <div (V* - dt/rho <grad P>)>
         (the divergence source alone, nothing moved, dP not clipped), w in (0, 1] the step that
         leaves the least divergence (a second assembly at P + dP; the PPE's Laplacian can
-        overshoot the divergence of the gradient, as in the still tank), until the velocity the
+        overshoot the divergence of the gradient, as on the close-packed lattice), until the velocity the
         step's gradient leaves has no divergence left for the next solve to take out. Runs inside
         :meth:`initialise_pressure`'s parameters (gamma = 0, no compressibility)."""
         s, be = self.state, self.backend
