@@ -102,7 +102,8 @@ def test_cuda_simulator_wall_normal_divergence_on_moving_walls_matches_cpu(varia
 
 def test_cuda_simulator_projected_initial_pressure_matches_cpu():
     """method.initial_pressure = 'projected' (docs/method.md eq. 53: the t = 0 pressure corrected in
-    passes with the step's own gradient, on the device, the pass arithmetic on the host) under the
+    passes with the step's own gradient, on the device, the pass arithmetic on the host; three passes
+    here, every stage of one, as the simulator is slow) under the
     sound speed and the bulk viscosity (eqs. 51, 52), whose steps carry that pressure on: the
     moving-walls case, the same PPE iterations, pressure and motion as on the CPU."""
     d = _run(2, 3, "float64", "mg_cg+moving+bulk+proj")

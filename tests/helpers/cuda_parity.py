@@ -119,7 +119,24 @@ def main():
     print(json.dumps(compare(dim, steps, precision, solver)))
 
 
+#: '+proj': the projected start's passes (eq. 53) on both devices are capped at this many; enough to run
+#: every stage of a pass (the solve, both assemblies, the step w, the clipping) in the simulator
+PARITY_PROJECTION_PASSES = 3
+
+
 def compare(dim, steps, precision, solver="jacobi_cg"):
+    from mpsflow.timestep import Simulation
+
+    passes = Simulation.PROJECTION_PASSES
+    if "+proj" in solver:
+        Simulation.PROJECTION_PASSES = PARITY_PROJECTION_PASSES
+    try:
+        return _compare(dim, steps, precision, solver)
+    finally:
+        Simulation.PROJECTION_PASSES = passes
+
+
+def _compare(dim, steps, precision, solver):
     case = tiny_case(dim, solver)
     out = {}
     results = {}
