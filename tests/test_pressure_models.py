@@ -238,22 +238,13 @@ def test_the_projected_start_of_still_water_on_the_square_lattice_is_hydrostatic
     the plain solve is 1.1 % / 9.9 % off there, asserted above 1 % as the measured reason), and the
     close-packed lattice, where the projection leaves still water far from hydrostatic, refused
     naming the key."""
-    from mpsflow.backends import make_backend
-    from mpsflow.run import build_particles
-    from mpsflow.timestep import Simulation
+    from mpsflow.validation.analysis import start_pressure_error
 
     def start_error(start):
         case = load_case(CASES / f"hydrostatic_{dim}d.toml", overrides=[
             'case.fluid_lattice="square"', "method.sound_speed=20.0", f'method.initial_pressure="{start}"'])
-        particles, domain = build_particles(case)
-        sim = Simulation(case, particles, domain, backend=make_backend("cpu", "float64"))
-        st = sim.initialise_pressure()
-        p = sim.fetch()
-        fluid = p.ptype == FLUID
-        z = p.pos[dim - 1, fluid]
-        top = z.max() + 0.5 * case.l0
-        deep = (top - z) > 3.0 * case.l0
-        return float(np.mean(np.abs(p.pressure[fluid] / (1000.0 * 9.81) - (top - z))[deep]) / top), st
+        mean, _, st = start_pressure_error(case)
+        return mean, st
 
     projected, st = start_error("projected")
     plain, _ = start_error("ppe")

@@ -16,33 +16,19 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from mpsflow.config import CaseError, load_case  # noqa: E402
-from mpsflow.particles import FLUID  # noqa: E402
-from mpsflow.run import build_particles  # noqa: E402
-from mpsflow.timestep import Simulation  # noqa: E402
-from mpsflow.backends import make_backend  # noqa: E402
+from mpsflow.validation.analysis import start_pressure_error  # noqa: E402
 
 
 def start_error(name: str, start: str, overrides: list[str]) -> tuple[float, float, int, int]:
     """(mean, largest) |P - ρ g (h - z)| ÷ ρ g h deeper than 3 l0, the t = 0 solves' iterations
     and the passes of eq. (53)."""
     case = load_case(ROOT / "cases" / f"{name}.toml", overrides=[*overrides, f'method.initial_pressure="{start}"'])
-    particles, domain = build_particles(case)
-    sim = Simulation(case, particles, domain, backend=make_backend("cpu", "float64"))
-    st = sim.initialise_pressure()
-    p = sim.fetch()
-    up = case.dim - 1
-    fluid = p.ptype == FLUID
-    z = p.pos[up, fluid]
-    top = z.max() + 0.5 * case.l0
-    scale = case.physics["density"] * float(np.linalg.norm(case.physics["gravity"])) * top
-    err = np.abs(p.pressure[fluid] - scale * (top - z) / top)[(top - z) > 3.0 * case.l0] / scale
-    return float(err.mean()), float(err.max()), st.ppe_iterations, st.projection_passes
+    mean, worst, st = start_pressure_error(case)
+    return mean, worst, st.ppe_iterations, st.projection_passes
 
 
 def main(argv=None) -> int:

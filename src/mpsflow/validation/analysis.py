@@ -240,6 +240,27 @@ def surface_height(z: np.ndarray) -> float:
     return float(levels[-1] + 0.5 * (levels[-1] - levels[-2])) if len(levels) > 1 else float(levels[-1])
 
 
+def start_pressure_error(case) -> tuple[float, float, object]:
+    """The t = 0 pressure of a still-water ``case`` (docs/method.md, "The pressure at t = 0") against
+    rho g (h - z), h the top of the fluid: (mean, largest) |error| / rho g h over the fluid deeper than
+    3 l0, and the initialisation's statistics (PPE iterations, passes of eq. 53)."""
+    from ..backends import make_backend
+    from ..run import build_particles
+    from ..timestep import Simulation
+
+    particles, domain = build_particles(case)
+    sim = Simulation(case, particles, domain, backend=make_backend("cpu", "float64"))
+    st = sim.initialise_pressure()
+    p = sim.fetch()
+    up = case.dim - 1
+    fluid = p.ptype == FLUID
+    z = p.pos[up, fluid]
+    top = z.max() + 0.5 * case.l0
+    scale = case.physics["density"] * float(np.linalg.norm(case.physics["gravity"])) * top
+    err = np.abs(p.pressure[fluid] - scale * (top - z) / top)[(top - z) > 3.0 * case.l0] / scale
+    return float(err.mean()), float(err.max()), st
+
+
 def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, device: str = "cpu",
                     precision: str = "float64") -> dict:
     """Run a still tank to ``t_end``; each particle's pressure averaged over the last ``t_avg`` s.
