@@ -116,6 +116,25 @@ def test_cuda_simulator_projected_initial_pressure_matches_cpu():
     assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
 
 
+def test_cuda_simulator_projected_start_with_a_partial_step_matches_cpu():
+    """The projected start's step w < 1 (eq. 53: the pass that would overshoot the divergence is
+    shortened; computed on the host from the device's PPE sources): Khayyer & Gotoh's models
+    (eqs. 31-34), whose first passes on the tiny 2D block take w < 1, under the sound speed and
+    the bulk viscosity: the same steps w, PPE iterations, pressure and motion as on the CPU."""
+    d = _run(2, 3, "float64", "mg_cg+bulk+proj+kg")
+    print(d)
+    w_cpu, w_cuda = d["projection_steps_cpu"], d["projection_steps_cuda"]
+    assert len(w_cpu) == len(w_cuda) > 0
+    assert min(w_cpu) < 0.95  # a partial step was really taken
+    assert max(abs(a - b) for a, b in zip(w_cpu, w_cuda)) <= 1e-9
+    assert d["types_equal"] and d["surface_equal"]
+    assert d["ppe_iterations_cuda"] == d["ppe_iterations_cpu"]
+    assert d["max_abs_pos"] <= 1e-9
+    assert d["max_abs_vel"] <= 1e-7
+    assert d["p_scale"] > 10.0
+    assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
+
+
 def test_cuda_simulator_with_the_gpu_configuration_matches_cpu():
     """The real GPU's launch configuration in the simulator (MPSFLOW_SIM_GPU_CONFIG=1): 256 threads
     per block, a 1024-thread scan, shared-memory block reductions in the PCG dot products and maxima;

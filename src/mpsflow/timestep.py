@@ -206,6 +206,7 @@ class Simulation:
             self.params = Parameters.from_case(self.case)
         self.motions = WallMotions(self.case)  # prescribed wall motion (docs/method.md §6)
         self.walls = None  # this step's (shift, velocity) of the bodies, when some move
+        self.projection_steps: list[float] = []  # eq. (53): each pass's w (method.initial_pressure = "projected")
         if self.backend is None:
             from .backends import make_backend
 
@@ -385,6 +386,7 @@ class Simulation:
         step's gradient leaves has no divergence left for the next solve to take out. Runs inside
         :meth:`initialise_pressure`'s parameters (gamma = 0, no compressibility)."""
         s, be = self.state, self.backend
+        self.projection_steps = []
         unclipped = dataclasses.replace(s.params, clip=False)
         clipped = s.params
 
@@ -413,6 +415,7 @@ class Simulation:
             st.ppe_iterations += it
             st.projection_passes += 1
             w = 1.0 if not np.any(db) else float(np.clip(-np.dot(b0, db) / np.dot(db, db), 0.0, 1.0))
+            self.projection_steps.append(w)
             be.pressure_from_host(s, before + w * change)
             be.clip_pressure(s)
             # converged once the pressure itself stops changing (a correction the clipping takes

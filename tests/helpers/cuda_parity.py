@@ -112,6 +112,7 @@ def main():
         print(json.dumps(compare(3, 3, "float64", "mg_cg+call")), flush=True)
         print(json.dumps(compare(3, 3, "float64", "mg_cg+wn")), flush=True)
         print(json.dumps(compare(2, 3, "float64", "mg_cg+moving+bulk+proj")), flush=True)
+        print(json.dumps(compare(2, 3, "float64", "mg_cg+bulk+proj+kg")), flush=True)
         return
     dim, steps = int(sys.argv[1]), int(sys.argv[2])
     precision = sys.argv[3] if len(sys.argv) > 3 else "float64"
@@ -151,6 +152,7 @@ def _compare(dim, steps, precision, solver):
         o = np.argsort(p.id)
         results[device] = (p.pos[:, o], p.vel[:, o], p.pressure[o], p.ptype[o], its, sim.backend.name,
                            p.free_surface[o])
+        out[f"projection_steps_{device}"] = list(sim.projection_steps)
         if device == "cuda":
             moving = p.body[o] >= 0
             out["wall_travel"] = float(np.abs(p.pos[:, o][:, moving] - start_pos[:, moving]).max())
