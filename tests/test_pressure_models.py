@@ -231,6 +231,26 @@ def test_the_projected_start_gives_the_released_column_its_push_under_the_sound_
         assert err > 0.04
 
 
+def test_hydrostatic_pressure_balances_the_gradient_on_the_square_lattice_not_the_close_packed():
+    """The step's gradient (eq. 5) with the exact hydrostatic pressure on the shipped 2D still tank
+    (P = 0 half a layer above the top layer): on the square lattice it holds the water up,
+    g − ⟨∇P⟩/ρ within 0.1 g everywhere (measured at most 0.06 g, at the surface) and within
+    0.005 g in the interior; on the close-packed lattice the columns beside the side walls, which
+    alternate between nearer and farther than l0 from the wall layer, are pushed by more than g on average
+    (measured 1.7 g, up to 11 g): the measured reason why the projected start, which finds the
+    pressure that balances (5), is refused there (docs/method.md, 'The pressure at t = 0')."""
+    from mpsflow.validation.analysis import hydrostatic_imbalance
+
+    square = hydrostatic_imbalance(load_case(CASES / "hydrostatic_2d.toml", overrides=['case.fluid_lattice="square"']))
+    packed = hydrostatic_imbalance(load_case(CASES / "hydrostatic_2d.toml"))
+    print(f"square lattice: {square}\nclose-packed lattice: {packed}")
+    assert set(square) == {"interior", "side walls", "floor", "surface"}
+    assert max(worst for _, worst in square.values()) < 0.1
+    assert square["interior"][1] < 0.005
+    assert packed["interior"][1] < 0.005
+    assert packed["side walls"][0] > 1.0
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 def test_the_projected_start_of_still_water_on_the_square_lattice_is_hydrostatic(dim):
     """The shipped still tanks on the square lattice with c = 20 m/s: the projected t = 0 pressure

@@ -261,6 +261,58 @@ def start_pressure_error(case) -> tuple[float, float, object]:
     return float(err.mean()), float(err.max()), st
 
 
+#: the regions of :func:`hydrostatic_imbalance`, each within this many l0 of its boundary
+IMBALANCE_BAND = 2.5
+
+
+def hydrostatic_imbalance(case, field: str = "hydrostatic") -> dict[str, tuple[float, float]]:
+    """How far the step's gradient (docs/method.md eq. 5, as ``method.pressure_gradient`` sets it)
+    is from holding a still-water ``case`` up: each fluid particle's acceleration g − ⟨∇P⟩/ρ at the
+    first step's r*, in units of g, with ``field`` = 'hydrostatic' (P = ρ g (h − z) on the fluid and
+    wall particles; h half a layer above the top layer for ``method.free_surface = "mirror"``, the
+    top layer itself for the paper's P = 0 on the surface particles) or 'start' (the pressure the
+    flow starts with, ``method.initial_pressure``). Returns {region: (mean, largest) |a| / g} for
+    the fluid within :data:`IMBALANCE_BAND` l0 of the top layer ('surface'), else of the floor
+    ('floor'), else of a side wall ('side walls'), and the rest ('interior')."""
+    from ..backends import make_backend
+    from ..config import tank_floor
+    from ..run import build_particles
+    from ..timestep import Simulation
+
+    particles, domain = build_particles(case)
+    sim = Simulation(case, particles, domain, backend=make_backend("cpu", "float64"))
+    sim.initialise_pressure()  # leaves V* = V^0 + dt g and r* = r^0 + dt V* of the first step
+    s, be = sim.state, sim.backend
+    p = sim.fetch()
+    up, l0 = case.dim - 1, case.l0
+    g = float(np.linalg.norm(case.physics["gravity"]))
+    fluid = p.ptype == FLUID
+    z = p.pos[up]
+    top = float(z[fluid].max())
+    if field == "hydrostatic":
+        h = surface_height(z[fluid]) if case.method["free_surface"] == "mirror" else top
+        solved = p.ptype <= 1  # fluid and wall; a dummy takes its particle's own P in (5)
+        be.pressure_from_host(s, np.where(solved, np.maximum(case.physics["density"] * g * (h - z), 0.0), 0.0))
+    elif field != "start":
+        raise ValueError(f"field must be 'hydrostatic' or 'start', got {field!r}")
+    be.remember_pressure(s)
+    be.correct_predicted_velocity(s)
+    try:
+        a = np.linalg.norm(np.asarray(s.vel_star)[:case.dim, fluid], axis=0) / (case.time["dt"] * g)
+    finally:
+        be.restore_predicted_velocity(s)
+    x = p.pos[:, fluid]
+    band = IMBALANCE_BAND * l0
+    surface = x[up] > top - band
+    floor = ~surface & (x[up] < tank_floor(case) + band)
+    side = np.zeros_like(surface)
+    for k in range(up):
+        side |= (x[k] < case.tank["inner_min"][k] + band) | (x[k] > case.tank["inner_max"][k] - band)
+    side &= ~surface & ~floor
+    regions = {"interior": ~surface & ~floor & ~side, "side walls": side, "floor": floor, "surface": surface}
+    return {name: (float(a[m].mean()), float(a[m].max())) for name, m in regions.items() if m.any()}
+
+
 def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, device: str = "cpu",
                     precision: str = "float64") -> dict:
     """Run a still tank to ``t_end``; each particle's pressure averaged over the last ``t_avg`` s.
