@@ -100,6 +100,17 @@ def test_cuda_simulator_wall_normal_divergence_on_moving_walls_matches_cpu(varia
     assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
 
 
+def _assert_same_run(d):
+    """The float64 run on the device equals the CPU's: surface flags, PPE iterations, and positions,
+    velocities and (a real, non-zero) pressure within the module's tolerances."""
+    assert d["types_equal"] and d["surface_equal"]
+    assert d["ppe_iterations_cuda"] == d["ppe_iterations_cpu"]
+    assert d["max_abs_pos"] <= 1e-9
+    assert d["max_abs_vel"] <= 1e-7
+    assert d["p_scale"] > 10.0
+    assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
+
+
 def test_cuda_simulator_projected_initial_pressure_matches_cpu():
     """method.initial_pressure = 'projected' (docs/method.md eq. 53: the t = 0 pressure corrected in
     passes with the step's own gradient, on the device, the pass arithmetic on the host; three passes
@@ -108,12 +119,7 @@ def test_cuda_simulator_projected_initial_pressure_matches_cpu():
     moving-walls case, the same PPE iterations, pressure and motion as on the CPU."""
     d = _run(2, 3, "float64", "mg_cg+moving+bulk+proj")
     print(d)
-    assert d["types_equal"] and d["surface_equal"]
-    assert d["ppe_iterations_cuda"] == d["ppe_iterations_cpu"]
-    assert d["max_abs_pos"] <= 1e-9
-    assert d["max_abs_vel"] <= 1e-7
-    assert d["p_scale"] > 10.0
-    assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
+    _assert_same_run(d)
 
 
 def test_cuda_simulator_projected_start_with_a_partial_step_matches_cpu():
@@ -127,12 +133,7 @@ def test_cuda_simulator_projected_start_with_a_partial_step_matches_cpu():
     assert len(w_cpu) == len(w_cuda) > 0
     assert min(w_cpu) < 0.95  # a partial step was really taken
     assert max(abs(a - b) for a, b in zip(w_cpu, w_cuda)) <= 1e-9
-    assert d["types_equal"] and d["surface_equal"]
-    assert d["ppe_iterations_cuda"] == d["ppe_iterations_cpu"]
-    assert d["max_abs_pos"] <= 1e-9
-    assert d["max_abs_vel"] <= 1e-7
-    assert d["p_scale"] > 10.0
-    assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
+    _assert_same_run(d)
 
 
 def test_cuda_simulator_with_the_gpu_configuration_matches_cpu():
