@@ -111,6 +111,16 @@ def _assert_same_run(d):
     assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
 
 
+def test_cuda_simulator_insulated_dry_walls_match_cpu():
+    """method.dry_walls = 'insulated' (docs/method.md eq. 54: wall rows of the PPE leave out their
+    dry, surface-flagged wall neighbours) on CUDA: the moving-walls case, whose tank walls above the
+    water and the lifted gate are dry (the option moves its pressures by up to 60 % of their
+    largest on the CPU), the same PPE iterations, pressure and motion as on the CPU."""
+    d = _run(2, 3, "float64", "mg_cg+moving+dry")
+    print(d)
+    _assert_same_run(d)
+
+
 def test_cuda_simulator_projected_initial_pressure_matches_cpu():
     """method.initial_pressure = 'projected' (docs/method.md eq. 53: the t = 0 pressure corrected in
     passes with the step's own gradient, on the device, the pass arithmetic on the host; three passes

@@ -384,3 +384,25 @@ def test_frames_written_in_the_background_are_the_run_thread_s_files(tmp_path):
         w.close()
     assert [f for _, f in w.frames] == ["vtk/particles_00000.vtu"]
     assert "particles_00001" not in (tmp_path / "failing" / "particles.pvd").read_text()
+
+
+@pytest.mark.parametrize("dry_walls", ["grounded", "insulated"])
+def test_a_gate_holds_its_reservoir_at_rest_only_with_insulated_dry_walls(cases_dir, dry_walls):
+    """Lobovský's H = 0.6 m reservoir behind its gate (a slab 3 l0 thick, l0 = H/60), at t = 0
+    (the first step's PPE, nothing moved yet): with the paper's wall rows (method.dry_walls =
+    'grounded') the floor's wall layer under the gate and the gate itself carry P = 0 from the dry
+    floor and the gate's dry face into the reservoir, which starts far below hydrostatic (measured
+    27 % on average below 3 l0, up to 81 % beside the gate); with 'insulated' (docs/method.md eq. 54)
+    the wall rows leave their dry neighbours out and the reservoir starts within 7 % on average
+    (measured 5.0 %, the still tank's single solve 2.0 %) and within 20 % everywhere (13 %)."""
+    from mpsflow.config import load_case
+    from mpsflow.validation.analysis import start_pressure_error
+
+    case = load_case(cases_dir / "lobovsky_h600_2d.toml", overrides=[f'method.dry_walls="{dry_walls}"'])
+    mean, worst, _ = start_pressure_error(case)
+    print(f"dry walls {dry_walls}: the reservoir's t = 0 pressure off hydrostatics by {mean:.4f} on average, "
+          f"{worst:.4f} at most")
+    if dry_walls == "insulated":
+        assert mean < 0.07 and worst < 0.2
+    else:
+        assert mean > 0.2 and worst > 0.6

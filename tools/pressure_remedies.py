@@ -113,6 +113,13 @@ VARIANTS = {
     "mirror": ['method.free_surface="mirror"'],
     "c20+mirror": ["method.sound_speed=20.0", 'method.free_surface="mirror"'],
     "c40+mirror": ["method.sound_speed=40.0", 'method.free_surface="mirror"'],
+    "dry": ['method.dry_walls="insulated"'],
+    "hs+dry": ['method.divergence="hs"', 'method.dry_walls="insulated"'],
+    "c20+bv0.3+dry": ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", 'method.dry_walls="insulated"'],
+    "c20+bv0.3+proj+dry": ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", 'method.initial_pressure="projected"',
+                           'method.dry_walls="insulated"'],
+    "c20+bv0.3+hs+dry": ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", 'method.divergence="hs"',
+                         'method.dry_walls="insulated"'],
     "paper-noclip": ["method.clip_negative_pressure=false"],
     "paper-nocollision": ["method.collision=false"],
 }

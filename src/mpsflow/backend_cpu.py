@@ -184,12 +184,12 @@ def number_density_and_surface(pos, ptype, nbr, nbr_base, nbr_count, stride, re,
 
 @njit(parallel=True, cache=True)
 def ppe_system(pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho,
-               dt, re_lap, lap_coef, n0_lap, div_form, dim, src_form, lap_form, normal, compress, p_old, b, row_len,
-               col, val, diag):
+               dt, re_lap, lap_coef, n0_lap, div_form, dim, src_form, lap_form, normal, compress, p_old,
+               insulate_dry_walls, b, row_len, col, val, diag):
     for i in prange(ptype.shape[0]):
         b[i], cnt, d = op.ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re,
                                         d_over_n0, n0, gamma, rho, dt, re_lap, lap_coef, n0_lap, col, val, div_form,
-                                        dim, src_form, lap_form, normal, compress, p_old)
+                                        dim, src_form, lap_form, normal, compress, p_old, insulate_dry_walls)
         row_len[i] = cnt
         diag[i] = d
 

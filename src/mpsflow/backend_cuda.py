@@ -235,13 +235,13 @@ def k_number_density_and_surface(pos, ptype, nbr, nbr_base, nbr_count, stride, r
 
 @cuda.jit
 def k_ppe_system(pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho,
-                 dt, re_lap, lap_coef, n0_lap, div_form, dim, src_form, lap_form, normal, compress, p_old, b, row_len,
-                 col, val, diag):
+                 dt, re_lap, lap_coef, n0_lap, div_form, dim, src_form, lap_form, normal, compress, p_old,
+                 insulate_dry_walls, b, row_len, col, val, diag):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
         b[i], cnt, d = op.ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re,
                                         d_over_n0, n0, gamma, rho, dt, re_lap, lap_coef, n0_lap, col, val, div_form,
-                                        dim, src_form, lap_form, normal, compress, p_old)
+                                        dim, src_form, lap_form, normal, compress, p_old, insulate_dry_walls)
         row_len[i] = cnt
         diag[i] = d
 
@@ -897,8 +897,8 @@ class CudaBackend:
                                         pm.re_n, pm.d_over_n0, pm.consts.n0, pm.gamma, pm.rho, pm.dt, pm.re_lap,
                                         pm.ppe_lap_coef, pm.ppe_n0_lap, pm.divergence_form, pm.dim, pm.source_form,
                                         pm.laplacian_form, s.normal, pm.compressibility,
-                                        s.pmem if pm.bulk_relaxation > 0.0 else s.pressure, s.b, s.row_len,
-                                        s.col, s.val, s.diag)
+                                        s.pmem if pm.bulk_relaxation > 0.0 else s.pressure,
+                                        pm.insulate_dry_walls, s.b, s.row_len, s.col, s.val, s.diag)
 
     def solve_pressure(self, s):
         pm = s.params

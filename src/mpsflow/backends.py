@@ -183,8 +183,8 @@ class CpuBackend:
                      s.nbr_count, 1, pm.re_n, pm.d_over_n0, pm.consts.n0, pm.gamma, pm.rho, pm.dt, pm.re_lap,
                      pm.ppe_lap_coef, pm.ppe_n0_lap, pm.divergence_form, pm.dim, pm.source_form, pm.laplacian_form,
                      normal_or_placeholder(s.p), pm.compressibility,
-                     s.p.pressure_memory if pm.bulk_relaxation > 0.0 else s.p.pressure, s.b, s.row_len, s.col, s.val,
-                     s.diag)
+                     s.p.pressure_memory if pm.bulk_relaxation > 0.0 else s.p.pressure, pm.insulate_dry_walls, s.b,
+                     s.row_len, s.col, s.val, s.diag)
 
     def solve_pressure(self, s: CpuState):
         pm = s.params

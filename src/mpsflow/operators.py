@@ -373,7 +373,7 @@ def wall_normal_term(i, j, du, dv, dw, rx, ry, rz, ptype, normal, uv):
 @register_jitable
 def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma,
                  rho, dt, re_lap, lap_coef, n0_lap, col, val, div_form, dim, src_form, lap_form, normal, compress,
-                 p_old):
+                 p_old, insulate_dry_walls):
     """Row i of the PPE A P = b, A = -<lap>, in one pass over i's neighbours.
 
     Source (docs/method.md eq. 13, mixed): b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
@@ -404,7 +404,12 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
     "mirror"``): its missing neighbourhood, n0(re_lap) - Σ_j W_ij(re_lap) over all neighbours
     (dummies count as present), is filled with mirror images at pressure -P_i, so that P = 0
     half-way to them, on the free surface: A_ii += 2 c (n0_lap - Σ W)⁺, and b_i = 0 (its
-    number-density deficit is the surface, not compression)."""
+    number-density deficit is the surface, not compression).
+
+    ``insulate_dry_walls`` (``method.dry_walls = "insulated"``, docs/method.md eq. 54): a wall
+    particle's row leaves out its surface wall neighbours (dry wall, P = 0) instead of taking them as
+    P = 0, so that the wall layer does not carry P = 0 from a dry part of a wall to a wet one (under
+    and through a gate); the paper's rows (``False``) keep them."""
     if bc[i] != INNER:
         return 0.0, 0, 1.0
     surf = surface[i] != 0
@@ -446,6 +451,8 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
                 rate += weight_slope(r, re) * uv / r
         if bc[j] == EXCLUDED and not surf:
             continue
+        if insulate_dry_walls and bc[j] == SURFACE and ptype[j] == WALL and ptype[i] == WALL:
+            continue  # eq. (54)
         if lap_form == 1:
             wl = laplacian_weight(r, re_lap, dim)
         else:
@@ -494,8 +501,8 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
     elif compress > 0.0:  # eq. (51)
         diag += compress
         b += compress * p_old[i]
-    if diag == 0.0:
-        return b, 0, 1.0
+    if diag == 0.0:  # no neighbour in the Laplacian; a wall that (54) has cut off its dry neighbours is P = 0
+        return (0.0 if insulate_dry_walls else b), 0, 1.0
     return b, count, diag
 
 

@@ -82,6 +82,7 @@ class Parameters:
     divergence_form: int = 0  # PPE source: 0 the paper's divergence (16); 1 corrected, eqs. (26), (27); 2 HS, (31); 3 (26) at walls only; 4 (26) at walls, (44) at the fluid; 5 (48); 6 (48) at walls, (49) at the fluid
     source_form: int = 0  # PPE source: 0 mixed, eq. (13); 1 error-compensating, eq. (32); 2 mixed in the bulk, eq. (45); 3 eq. (50)
     laplacian_form: int = 0  # PPE matrix: 0 the paper's Laplacian (6); 1 higher-order, eq. (33)
+    insulate_dry_walls: bool = False  # method.dry_walls = "insulated": eq. (54)
     shifting: bool = False  # method.shifting = "fickian": eqs. (37), (38) after the correction
     shifting_coef: float = 0.0  # A l0 dt of eq. (37) [m s]
     shifting_cap: float = 0.0  # the largest shift [m]
@@ -173,6 +174,7 @@ class Parameters:
             divergence_form=("paper", "corrected", "hs", "corrected_walls", "corrected_all",
                              "wall_normal", "wall_normal_corrected").index(m["divergence"]),
             source_form=("mixed", "ecs", "mixed_bulk", "mixed_bulk_surface").index(m["source"]), laplacian_form=("paper", "hl").index(m["laplacian"]),
+            insulate_dry_walls=m["dry_walls"] == "insulated",
             shifting=m["shifting"] == "fickian", shifting_coef=m["shifting_coefficient"] * l0 * case.time["dt"],
             shifting_cap=m["shifting_cap"] * l0,
             ds_dist=m["ds_distance"] * l0 if m["dynamic_stabilisation"] else 0.0,

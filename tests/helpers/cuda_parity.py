@@ -24,7 +24,7 @@ def tiny_case(dim: int, solver: str = "jacobi_cg"):
     '+cwall' method.divergence = 'corrected_walls'; '+call' method.divergence = 'corrected_all' with
     method.source = 'mixed_bulk' (eqs. 44, 45); '+wn' method.divergence = 'wall_normal' (eqs. 46-48); '+wnc'
     method.divergence = 'wall_normal_corrected' with method.source = 'mixed_bulk_surface' (eqs. 49, 50); '+comp' method.sound_speed = 20 m/s (eq. 51); '+bulk' that and method.bulk_viscosity = 0.3 m²/s (eq. 52); '+proj' method.initial_pressure = 'projected' (eq. 53); '+ds' method.dynamic_stabilisation with d = 0.95 l0 (eq. 40); '+mem' method.repulsion_memory = 0.8
-    (eq. 41); '+moving' (2D) lifts a gate out of the water (an obstacle in linear motion) in a tank that
+    (eq. 41); '+dry' method.dry_walls = 'insulated' (eq. 54); '+moving' (2D) lifts a gate out of the water (an obstacle in linear motion) in a tank that
     oscillates sideways (harmonic)."""
     raw = _tiny_raw(dim)
     solver, *extras = solver.split("+")
@@ -47,6 +47,8 @@ def tiny_case(dim: int, solver: str = "jacobi_cg"):
             raw["method"] |= {"sound_speed": 20.0, "bulk_viscosity": 0.3}
         elif extra == "proj":
             raw["method"]["initial_pressure"] = "projected"
+        elif extra == "dry":
+            raw["method"]["dry_walls"] = "insulated"
         elif extra == "kg":
             raw["method"] |= {"divergence": "hs", "source": "ecs", "laplacian": "hl", "pressure_gradient": "corrected"}
         elif extra == "shift":
@@ -113,6 +115,7 @@ def main():
         print(json.dumps(compare(3, 3, "float64", "mg_cg+wn")), flush=True)
         print(json.dumps(compare(2, 3, "float64", "mg_cg+moving+bulk+proj")), flush=True)
         print(json.dumps(compare(2, 3, "float64", "mg_cg+bulk+proj+kg")), flush=True)
+        print(json.dumps(compare(2, 3, "float64", "mg_cg+moving+dry")), flush=True)
         return
     dim, steps = int(sys.argv[1]), int(sys.argv[2])
     precision = sys.argv[3] if len(sys.argv) > 3 else "float64"
