@@ -240,17 +240,23 @@ def surface_height(z: np.ndarray) -> float:
     return float(levels[-1] + 0.5 * (levels[-1] - levels[-2])) if len(levels) > 1 else float(levels[-1])
 
 
-def start_pressure_error(case) -> tuple[float, float, object]:
-    """The t = 0 pressure of a still-water ``case`` (docs/method.md, "The pressure at t = 0") against
-    rho g (h - z), h the top of the fluid: (mean, largest) |error| / rho g h over the fluid deeper than
-    3 l0, and the initialisation's statistics (PPE iterations, passes of eq. 53)."""
+def _started_simulation(case):
+    """``case`` on the CPU (float64) with its t = 0 pressure set (``Simulation.initialise_pressure``)
+    and nothing stepped: (simulation, the initialisation's statistics)."""
     from ..backends import make_backend
     from ..run import build_particles
     from ..timestep import Simulation
 
     particles, domain = build_particles(case)
     sim = Simulation(case, particles, domain, backend=make_backend("cpu", "float64"))
-    st = sim.initialise_pressure()
+    return sim, sim.initialise_pressure()
+
+
+def start_pressure_error(case) -> tuple[float, float, object]:
+    """The t = 0 pressure of a still-water ``case`` (docs/method.md, "The pressure at t = 0") against
+    rho g (h - z), h the top of the fluid: (mean, largest) |error| / rho g h over the fluid deeper than
+    3 l0, and the initialisation's statistics (PPE iterations, passes of eq. 53)."""
+    sim, st = _started_simulation(case)
     p = sim.fetch()
     up = case.dim - 1
     fluid = p.ptype == FLUID
@@ -274,14 +280,9 @@ def hydrostatic_imbalance(case, field: str = "hydrostatic") -> dict[str, tuple[f
     flow starts with, ``method.initial_pressure``). Returns {region: (mean, largest) |a| / g} for
     the fluid within :data:`IMBALANCE_BAND` l0 of the top layer ('surface'), else of the floor
     ('floor'), else of a side wall ('side walls'), and the rest ('interior')."""
-    from ..backends import make_backend
     from ..config import tank_floor
-    from ..run import build_particles
-    from ..timestep import Simulation
 
-    particles, domain = build_particles(case)
-    sim = Simulation(case, particles, domain, backend=make_backend("cpu", "float64"))
-    sim.initialise_pressure()  # leaves V* = V^0 + dt g and r* = r^0 + dt V* of the first step
+    sim, _ = _started_simulation(case)  # leaves V* = V^0 + dt g and r* = r^0 + dt V* of the first step
     s, be = sim.state, sim.backend
     p = sim.fetch()
     up, l0 = case.dim - 1, case.l0
