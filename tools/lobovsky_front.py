@@ -171,6 +171,30 @@ def _scatter_summary(rows: list) -> list[str]:
     return out
 
 
+def _start_summary(rows: list) -> list[str]:
+    """A paragraph on the start under the gate: the measured front's mean speed from the gate to
+    x/H = 0.1 against Torricelli's through the gap and the gap's height then, and the same speed
+    of the case's gate runs (the lag at 0.1 added to the measured time)."""
+    from mpsflow.config import load_case
+    from mpsflow.validation.analysis import lobovsky_front
+
+    out = ["", "**The start under the gate** (the mean speed from the gate to x/H = 0.1, ÷ √(gH): 0.1 over the "
+           "t* at which the front first reaches it; Torricelli's jet through the gap would leave at √2 = 1.41):", ""]
+    for H in sorted({r["H"] for r in rows}):
+        tr, xr = lobovsky_front(H)
+        t01 = float(np.interp(0.1, np.maximum.accumulate(xr), tr))
+        speed = load_case(ROOT / "cases" / f"lobovsky_h{round(H * 1000)}_2d.toml").obstacle[0]["velocity"][1]
+        gap = speed * t01 * math.sqrt(H / 9.81)  # the gate's lower edge above the floor then [m]
+        runs = [r for r in rows if r["H"] == H and r["status"] == "done" and "@" not in r["variant"]
+                and "0.1" in r["lag"]]
+        cells = ", ".join(f"`{r['variant']}` H/{round(H / r['l0'])} {0.1 / (t01 + r['lag']['0.1']):.2f}"
+                          for r in sorted(runs, key=lambda r: (r["variant"] != "paper", r["variant"], -r["l0"]))
+                          if r["variant"] in ("paper", "c20+bv0.3+g0.003+hs+dry"))
+        out.append(f"- H = {H:g} m: measured {0.1 / t01:.2f} (x/H = 0.1 at t* = {t01:.3f}, the gap then "
+                   f"{gap * 1e3:.0f} mm high, {gap / H * 60:.1f} spacings at H/60); runs: {cells}.")
+    return out
+
+
 def _run_file(depth_mm: int, divisions: int, variant: str) -> str:
     return f"h{depth_mm}_{divisions}_{variant.replace('+', '_')}.json"
 
@@ -225,7 +249,7 @@ def main(argv=None) -> int:
         lags = [f"{r['lag'][str(x)]:+.3f}" if str(x) in r["lag"] else "" for x in AT]
         lines.append(head + f"{r['rms']:.3f} | {r['rms_near']:.3f} | {r['rms_far']:.3f} | " + " | ".join(lags)
                      + f" | {r['wall_s']:.0f} |")
-    lines += _dt_summary(rows) + _convergence_summary(rows) + _scatter_summary(rows)
+    lines += _dt_summary(rows) + _convergence_summary(rows) + _start_summary(rows) + _scatter_summary(rows)
     (DOC / "front.md").write_text("\n".join(lines) + "\n")
     return 0
 

@@ -6,7 +6,8 @@
 Tasks: lobovsky (H = 0.3 m, H/60: noise, peaks, front), push (issue 19's push at 8 ms), front_h300_15 / front_h300_30 /
 front_h600_60 (the front at the lobovsky check's other spacings), noise_h300_30 / noise_h300_90
 (lobovsky's noise at H/30 and H/90), dambreak_3d, bend (A1, B1, C1 to 4 s), bend_8s (the same to 8 s: C1 wet), still,
-still_square, stability_a60 / stability_a90 (the 2D dam break to T = 8 with dt ∝ l0).
+still_square, stability_a60 / stability_a90 (the 2D dam break to T = 8 with dt ∝ l0), ensemble-0.003 …
+ensemble+0.003 (lobovsky's run with the gate ±0.1–0.3 % faster: the table *Ensemble*).
 
 Each (task, variant) run is stored in runs/pressure_remedies/ (a finished one is reused; delete
 it, or pass --rerun, to rerun; a fresh checkout's folder is seeded from docs/pressure/remedies.json) and the tables are written to docs/pressure/remedies.md and remedies.json. Runs go
@@ -160,11 +161,12 @@ def _arrival(T, X, H: float, l0: float) -> float:
 
 
 def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVISIONS, sensors: bool | None = None,
-              threads: int = 1) -> dict:
+              threads: int = 1, gate_speed: float = 1.0) -> dict:
     """Lobovský's dam break at H = depth_mm, l0 = H/divisions; with ``sensors`` (default: H = 0.3 m
     at H/60) to t* = T_STAR_END, the sensors' peaks against the 100-run band and their noise, else
     to FRONT_T_STAR_END for the front alone. ``threads`` > 1 (NUMBA_NUM_THREADS at least that): the
-    same run with its sums in another order, the chaotic flow's run-to-run scatter."""
+    same run with its sums in another order, the chaotic flow's run-to-run scatter. ``gate_speed``:
+    the gate lifted that many times as fast (to the same height), an ensemble member."""
     from mpsflow.run import check_stability, make_simulation
     from mpsflow.signals import pressure_noise
     from mpsflow.validation.analysis import (first_impact_peak, front_error_from, gate_dambreak_history,
@@ -178,8 +180,13 @@ def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVIS
     H = depth_mm / 1000.0
     l0 = H / divisions
     case = lobovsky_case(variant, depth_mm, divisions)
+    if gate_speed != 1.0:
+        gate = case.obstacle[0]
+        case = lobovsky_case(variant, depth_mm, divisions,
+                             (f"obstacle.0.velocity=[0.0, {gate['velocity'][1] * gate_speed!r}]",
+                              f"obstacle.0.stop_time={gate['stop_time'] / gate_speed!r}"))
     sim = make_simulation(case, "cpu", "float64")
-    out = {"l0": l0, "dt": case.time["dt"], "status": "done"}
+    out = {"l0": l0, "dt": case.time["dt"], "status": "done", "gate_speed": gate_speed}
     if sensors is None:
         sensors = (depth_mm, divisions) == (300, LOBOVSKY_DIVISIONS)
     t_end = (T_STAR_END if sensors else FRONT_T_STAR_END) * math.sqrt(H / 9.81)
@@ -191,7 +198,8 @@ def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVIS
     out["front_rms"] = front_error_from(T, X, tr, xr, FRONT_FROM)
     if not sensors:
         return out  # the fronts' task: no band to compare with at 0.6 m, the sensors at H/60
-    tag = ("" if divisions == LOBOVSKY_DIVISIONS else f"h{divisions}_") + ("" if threads == 1 else f"t{threads}_")
+    tag = (("" if divisions == LOBOVSKY_DIVISIONS else f"h{divisions}_") + ("" if threads == 1 else f"t{threads}_")
+           + ("" if gate_speed == 1.0 else f"gate{gate_speed:g}_"))
     np.savez_compressed(RUNS / f"lobovsky_{tag}{variant.replace('+', '_')}.npz", T=T, X=X, TP=TP, **P)
     t_arr = _arrival(T, X, H, l0)
     out["t_star_arrival"] = t_arr
@@ -208,6 +216,11 @@ def _lobovsky(variant: str, depth_mm: int = 300, divisions: int = LOBOVSKY_DIVIS
                                 **_after_impact(TP / scale, P[name], t_arr / scale)}
     return out
 
+
+#: The ensemble's members beside the ``lobovsky`` task's run: the gate lifted this much faster
+#: (relative; the same height), far inside what the experiment's gate varies by, so that each
+#: member's chaotic impact differs while its physics is the same (the ``ensemble…`` tasks).
+ENSEMBLE = (-0.003, -0.002, -0.001, 0.001, 0.002, 0.003)
 
 #: The probe radii of the ``radius`` task (l0): the probes' definition, then wider ones.
 RADII = (2.1, 3.0, 4.2, 6.0)
@@ -456,7 +469,8 @@ TASKS = {"lobovsky": _lobovsky, "push": _push, "still": _still, "still_square": 
          "lobovsky_2threads": lambda v: _lobovsky(v, threads=2),
          "dambreak_3d": _dambreak_3d, "bend": _bend,
          "bend_8s": lambda v: _bend(v, BEND_END_LONG, "bend_8s"), "stability_a60": lambda v: _stability(v, 60),
-         "stability_a90": lambda v: _stability(v, 90), "radius": _radius}
+         "stability_a90": lambda v: _stability(v, 90), "radius": _radius,
+         **{f"ensemble{e:+g}": (lambda v, e=e: _lobovsky(v, gate_speed=1.0 + e)) for e in ENSEMBLE}}
 
 
 def _job(task: str, variant: str) -> tuple[str, str, dict]:
@@ -490,6 +504,18 @@ def _unfinished(v: str, r: dict, cells: int) -> str | None:
     if r.get("status") == "done":
         return None
     return f"| {v} | {r.get('status').split('; ')[0]} |" + " |" * cells + f" {_fmt(r.get('wall_s'), '{:.0f}')} |"
+
+
+def _ensembles(results: dict) -> dict:
+    """{variant: ([the lobovsky task's run, then each ensemble member's that ran through], the
+    members' count, the unstable ones' statuses)} for the variants whose every member has run."""
+    out = {}
+    for v, base in results.get("lobovsky", {}).items():
+        runs = [base, *(results.get(f"ensemble{e:+g}", {}).get(v) for e in ENSEMBLE)]
+        if all(r is not None for r in runs):
+            out[v] = ([r for r in runs if r.get("status") == "done"], len(runs),
+                      [r["status"].split(":")[0] for r in runs if r.get("status") != "done"])
+    return out
 
 
 def write_doc(results: dict) -> None:
@@ -688,6 +714,41 @@ def write_doc(results: dict) -> None:
                                       for k in ("P3_30mm", "P4_80mm"))
                          + " | " + " / ".join(_fmt(sa[k]["band_position"], "{:.2f}") for k in sa)
                          + " | " + " / ".join(_fmt(sb[k]["band_position"], "{:.2f}") for k in sb) + " |")
+        lines.append("")
+    members = _ensembles(results)
+    if members:
+        lines += ["## Ensemble: Lobovský H = 0.3 m, l0 = H/60, the gate's speed varied by up to ±0.3 %", "",
+                  f"The first table's run and {len(ENSEMBLE)} more, each with the gate lifted "
+                  + ", ".join(f"{e:+.1%}" for e in ENSEMBLE) + " faster (to the same height; "
+                  "`python tools/pressure_remedies.py --only " + ",".join(f"ensemble{e:+g}" for e in ENSEMBLE)
+                  + "`). That is far inside what the experiment's gate varies by, so the members' physics is the "
+                  "same and what differs between them is the chaotic impact: a peak's place in the band as the "
+                  "median of the members and their range, how many members have it inside the band, and the "
+                  "same for the noise after the first impact (over the members that ran through; an unstable "
+                  "member is named with the time it stopped).", "",
+                  "| variant | members | front RMS: median [min, max] | where in the band: median [min, max] 3 / 15 / 30 / 80 mm "
+                  "| inside the band (of the members) 3 / 15 / 30 / 80 mm | median peak ÷ the 100 runs' median "
+                  "3 / 15 / 30 / 80 mm | noise after the first impact, 30 / 80 mm: median [min, max] |",
+                  "|---|---|---|---|---|---|---|"]
+        for v, (runs, count, unstable) in members.items():
+            if not runs:
+                lines.append(f"| {v} | {count}, none ran through | | | | | |")
+                continue
+            names = list(runs[0]["sensors"])
+            pos = {k: np.array([r["sensors"][k]["band_position"] for r in runs]) for k in names}
+            ratio = {k: float(np.median([r["sensors"][k]["peak_pa"] for r in runs])) / runs[0]["sensors"][k]["band"][1]
+                     for k in names}
+            inside = {k: sum(bool(r["sensors"][k]["in_band"]) for r in runs) for k in names}
+            noise = {k: np.array([r["sensors"][k].get("noise_after_impact", float("nan")) for r in runs])
+                     for k in ("P3_30mm", "P4_80mm")}
+            fr = [r["front_rms"] for r in runs]
+            ran = f"{count}" if not unstable else f"{count}, {len(unstable)} of them " + "; ".join(unstable)
+            lines.append(f"| {v} | {ran} | {np.median(fr):.3f} [{min(fr):.3f}, {max(fr):.3f}] | "
+                         + " / ".join(f"{np.median(pos[k]):.2f} [{pos[k].min():.2f}, {pos[k].max():.2f}]" for k in names)
+                         + " | " + " / ".join(str(inside[k]) for k in names)
+                         + " | " + " / ".join(f"{ratio[k]:.2f}" for k in names)
+                         + " | " + " / ".join(f"{np.median(noise[k]):.3f} [{noise[k].min():.3f}, {noise[k].max():.3f}]"
+                                              for k in noise) + " |")
         lines.append("")
     rad = results.get("radius", {})
     if rad:
