@@ -171,6 +171,33 @@ def _scatter_summary(rows: list) -> list[str]:
     return out
 
 
+#: The gate-speed ensemble: the '@gatex' factors that, with the case's own gate, make a variant's
+#: members (far inside what the experiment's gate varies by).
+ENSEMBLE = (0.997, 0.998, 0.999, 1.001, 1.002, 1.003)
+
+
+def _ensemble_summary(rows: list) -> list[str]:
+    """A line per depth, spacing and method whose gate-speed ensemble has run: its RMS over the
+    members (the case's gate and the '@gatex' rows of ENSEMBLE), median and range, and how many
+    are within the check's 0.05."""
+    done = {(r["H"], round(r["H"] / r["l0"]), r["variant"]): r for r in rows if r["status"] == "done"}
+    out = []
+    for (H, n, v), base in done.items():
+        if "@" in v:
+            continue
+        members = [base] + [done.get((H, n, f"{v}@gatex{f:g}")) for f in ENSEMBLE]
+        if any(m is None for m in members):
+            continue
+        rms = np.array([m["rms"] for m in members])
+        out.append(f"- H = {H:g} m, H/{n}, `{v}`: RMS median {np.median(rms):.3f}, {rms.min():.3f}–{rms.max():.3f}, "
+                   f"{int((rms <= 0.05).sum())} of {len(rms)} ≤ 0.05.")
+    if not out:
+        return []
+    return ["", "**The gate-speed ensemble** (the case's run and the rows `@gatex" + "`, `@gatex".join(f"{f:g}" for f in ENSEMBLE)
+            + "`: the gate ±0.1–0.3 % as fast, far inside what the experiment's gate varies by; the spread is what one "
+            "run's RMS is known to):", ""] + out
+
+
 def _start_summary(rows: list) -> list[str]:
     """A paragraph on the start under the gate: the measured front's mean speed from the gate to
     x/H = 0.1 against Torricelli's through the gap and the gap's height then, and the same speed
@@ -249,7 +276,8 @@ def main(argv=None) -> int:
         lags = [f"{r['lag'][str(x)]:+.3f}" if str(x) in r["lag"] else "" for x in AT]
         lines.append(head + f"{r['rms']:.3f} | {r['rms_near']:.3f} | {r['rms_far']:.3f} | " + " | ".join(lags)
                      + f" | {r['wall_s']:.0f} |")
-    lines += _dt_summary(rows) + _convergence_summary(rows) + _start_summary(rows) + _scatter_summary(rows)
+    lines += (_dt_summary(rows) + _convergence_summary(rows) + _ensemble_summary(rows) + _start_summary(rows)
+              + _scatter_summary(rows))
     (DOC / "front.md").write_text("\n".join(lines) + "\n")
     return 0
 
