@@ -128,6 +128,9 @@ VARIANTS = {
                              'method.dry_walls="insulated"'],
     "c20+bv0.3+g0.003+hs+dry": ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", "method.gamma=0.003",
                                 'method.divergence="hs"', 'method.dry_walls="insulated"'],
+    "c20+bv0.3+g0.003+hs+dry+mirror": ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", "method.gamma=0.003",
+                                       'method.divergence="hs"', 'method.dry_walls="insulated"',
+                                       'method.free_surface="mirror"'],
     # the same bundle at half and twice the sound speed, ν_b with c² (the same β = ν_b / (c² dt) of eq. 52)
     "c10+bv0.075+g0.003+hs+dry": ["method.sound_speed=10.0", "method.bulk_viscosity=0.075", "method.gamma=0.003",
                                   'method.divergence="hs"', 'method.dry_walls="insulated"'],
