@@ -21,7 +21,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 sys.path.insert(0, str(ROOT / "src"))
-from pressure_remedies import lobovsky_case  # noqa: E402  (the variants' cases, one definition for both pages)
+from pressure_remedies import ENSEMBLE as GATE_SPEEDS, lobovsky_case  # noqa: E402  (one definition for both pages)
 
 RUNS = ROOT / "runs" / "lobovsky_front"
 DOC = ROOT / "docs" / "lobovsky"
@@ -172,8 +172,8 @@ def _scatter_summary(rows: list) -> list[str]:
 
 
 #: The gate-speed ensemble: the '@gatex' factors that, with the case's own gate, make a variant's
-#: members (far inside what the experiment's gate varies by).
-ENSEMBLE = (0.997, 0.998, 0.999, 1.001, 1.002, 1.003)
+#: members, the same as the pressure page's ensemble (far inside what the experiment's gate varies by).
+ENSEMBLE = tuple(1.0 + e for e in GATE_SPEEDS)
 
 
 def _ensemble_summary(rows: list) -> list[str]:
