@@ -266,3 +266,26 @@ def test_the_push_within_two_percent_at_a30_and_a60(cases_dir):
           f"displacement {still['displacement'].max():.2f} l0")
     assert abs(rel) <= 0.02 and abs(fine) <= 0.02 and r["error"] <= 0.01
     assert still["error"] <= 0.03 and still["displacement"].max() <= 0.5 and still["lost"] == 0
+
+
+QUIET = ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", "method.gamma=0.003"]
+
+
+def test_the_quiet_bundle_meets_the_push_with_the_wall_normal_divergence(cases_dir):
+    """The small compressibility with its bulk viscosity and γ = 0.003 (docs/method.md eqs. 51, 52;
+    the quietest bundle of docs/pressure/remedies.md) leaves the push at 8 ms short at a/60
+    (measured −5.1 %); with method.divergence = 'wall_normal_corrected' (eq. 49) it is within
+    issue 19's 2 % at a/30 and a/60 (measured +0.0 % and +0.6 %), with the shipped still tank
+    within 3 % of hydrostatic and 0.5 l0 (measured 1.13 %, 0.39 l0). Either half of (49) does it
+    here: with (49)'s fluid rows reduced to (48) +0.3 / +1.0 %, with (44) at the fluid and (16) at
+    the walls, no normals, −0.5 / −0.8 %; with neither, the paper's divergence, the test fails."""
+    cure = [*QUIET, 'method.divergence="wall_normal_corrected"']
+    rel, r = _push(cases_dir, 30, cure)
+    fine, _ = _push(cases_dir, 60, cure)
+    plain, _ = _push(cases_dir, 60, QUIET)
+    still = hydrostatic_run(load_case(cases_dir / "hydrostatic_2d.toml", overrides=cure))
+    print(f"push {rel:+.4f}, a/60 {fine:+.4f} (without eq. 49 {plain:+.4f}); still tank error {still['error']:.4f}, "
+          f"displacement {still['displacement'].max():.2f} l0")
+    assert abs(plain) > 0.02  # what eq. (49) is for in this bundle
+    assert abs(rel) <= 0.02 and abs(fine) <= 0.02 and r["error"] <= 0.01
+    assert still["error"] <= 0.03 and still["displacement"].max() <= 0.5 and still["lost"] == 0
