@@ -439,7 +439,7 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
         w = weight(r, re)
         if w > 0.0:
             uv = (vel[0, j] - ui) * rx + (vel[1, j] - vi) * ry + (vel[2, j] - wi) * rz
-            if div_form == 5 or div_form == 6:
+            if div_form == 5 or div_form == 6 or div_form == 7:
                 uv = wall_normal_term(i, j, vel[0, j] - ui, vel[1, j] - vi, vel[2, j] - wi, rx, ry, rz, ptype,
                                       normal, uv)
             div += uv / r2 * w
@@ -447,7 +447,7 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
                 beside_wall = True
             if src_form == 3 and ptype[j] == FLUID and surface[j] != 0:
                 beside_surface = True
-            if div_form == 2:
+            if div_form == 2 or div_form == 7:
                 rate += weight_slope(r, re) * uv / r
         if bc[j] == EXCLUDED and not surf:
             continue
@@ -483,7 +483,7 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
                                       normal, True)
         if ok:
             div = dc
-    elif div_form == 2:
+    elif div_form == 2 or div_form == 7:
         div = rate / n0
     if src_form == 1:
         dev = (ndens[i] - n0) / n0

@@ -79,7 +79,7 @@ class Parameters:
     solver: str = "mg_cg"  # mg_cg, jacobi_cg or cg
     mg_particle_level: str = "additive"  # additive or v_cycle (solver mg_cg)
     solve_surface: bool = False  # method.free_surface = "mirror": surface particles' pressure solved
-    divergence_form: int = 0  # PPE source: 0 the paper's divergence (16); 1 corrected, eqs. (26), (27); 2 HS, (31); 3 (26) at walls only; 4 (26) at walls, (44) at the fluid; 5 (48); 6 (48) at walls, (49) at the fluid
+    divergence_form: int = 0  # PPE source: 0 the paper's divergence (16); 1 corrected, eqs. (26), (27); 2 HS, (31); 3 (26) at walls only; 4 (26) at walls, (44) at the fluid; 5 (48); 6 (48) at walls, (49) at the fluid; 7 (55): (31) with (48)'s fluid–solid pairs
     source_form: int = 0  # PPE source: 0 mixed, eq. (13); 1 error-compensating, eq. (32); 2 mixed in the bulk, eq. (45); 3 eq. (50)
     laplacian_form: int = 0  # PPE matrix: 0 the paper's Laplacian (6); 1 higher-order, eq. (33)
     insulate_dry_walls: bool = False  # method.dry_walls = "insulated": eq. (54)
@@ -172,7 +172,7 @@ class Parameters:
             matrix_dtype=m["matrix_precision"], solver=m["solver"],
             mg_particle_level=m["multigrid_particle_level"], solve_surface=m["free_surface"] == "mirror",
             divergence_form=("paper", "corrected", "hs", "corrected_walls", "corrected_all",
-                             "wall_normal", "wall_normal_corrected").index(m["divergence"]),
+                             "wall_normal", "wall_normal_corrected", "hs_wall_normal").index(m["divergence"]),
             source_form=("mixed", "ecs", "mixed_bulk", "mixed_bulk_surface").index(m["source"]), laplacian_form=("paper", "hl").index(m["laplacian"]),
             insulate_dry_walls=m["dry_walls"] == "insulated",
             shifting=m["shifting"] == "fickian", shifting_coef=m["shifting_coefficient"] * l0 * case.time["dt"],
@@ -213,7 +213,7 @@ class Simulation:
             from .backends import make_backend
 
             self.backend = make_backend("cpu")
-        if self.params.divergence_form in (5, 6) and self.particles.normal is None:  # eq. (48)'s normals (eqs. 46, 47);
+        if self.params.divergence_form in (5, 6, 7) and self.particles.normal is None:  # eq. (48)'s normals (eqs. 46, 47);
             # a checkpoint carries them
             from .normals import rigid_groups, solid_normals
 
