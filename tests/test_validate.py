@@ -8,7 +8,8 @@ import pytest
 from mpsflow.cli import main
 from mpsflow.refdata import load
 from mpsflow.validation import (best_shift, crossing_time, first_impact_peak, front_error_from, lobovsky_front,
-                                lobovsky_peaks, lobovsky_pressure, martin_moyce_shift, residual_height_table6, ritter_depth,
+                                lobovsky_peaks, lobovsky_pressure, martin_moyce, martin_moyce_clocks, martin_moyce_shift,
+                                residual_height_table6, ritter_depth,
                                 ritter_position_of_depth, rms_relative_error, self_convergence)
 
 
@@ -77,6 +78,30 @@ def test_best_shift_recovers_the_clock_of_a_shifted_copy_of_table6():
     d, e = best_shift(error, -1.0, 1.0)
     assert d == pytest.approx(0.3, abs=0.003) and e < 1e-3
     assert error(0.0) > 0.05  # unshifted it is visibly off: the search is not returning its start
+
+
+def test_martin_moyce_clocks_tell_one_clock_from_two():
+    """The `dambreak_2d` check's reading (`validation.analysis.martin_moyce_clocks`, docs/method.md,
+    Martin & Moyce's clock): a run that is Martin & Moyce's own front (a = 2.25 in) and Table 6 both
+    0.2 late in T is put back by ΔT = 0.2 by either table, and on that clock both errors vanish; a
+    run whose front alone is 0.3 late needs clocks 0.3 apart (docs/martin_moyce/clocks.md's gap)."""
+    t2, z2 = martin_moyce(3.5)[2.25]
+    tau6, h6 = residual_height_table6()
+    T = np.linspace(0.0, 4.5, 901)
+
+    def run(front_late, column_late):
+        Z = np.interp(T - front_late, np.r_[0.0, t2], np.r_[1.0, z2])
+        H = np.interp((T - column_late) / np.sqrt(2.0), np.r_[0.0, tau6], np.r_[1.0, h6])
+        return martin_moyce_clocks(T, Z, H)
+
+    c = run(0.2, 0.2)
+    assert c["front_fit"][2.25][0] == pytest.approx(0.2, abs=0.005)
+    assert c["column_fit"][0] == pytest.approx(0.2, abs=0.005) and c["column_fit"][1] < 1e-3
+    assert c["shift"] == pytest.approx(0.2 + martin_moyce_shift(t2, z2), abs=1e-9)  # the data's own Z = 1.44 crossing
+    assert c["column_unshifted"] > 0.05  # unshifted the column is visibly off
+    c = run(0.3, 0.0)
+    gap = c["front_fit"][2.25][0] - c["column_fit"][0]
+    assert gap == pytest.approx(0.3, abs=0.01) and c["column_unshifted"] < 1e-3
 
 
 def test_table6_is_the_n2_2_column_and_lobovsky_data_are_in_si():

@@ -396,6 +396,38 @@ def residual_height_table6() -> tuple[np.ndarray, np.ndarray]:
     return d["time_value"][m], d["value"][m]
 
 
+def martin_moyce_clocks(T, Z, H, t_max: float = 3.0) -> dict:
+    """A 2D n² = 2 dam break's (T = t √(2g/a), Z = x_front / a, H = h_back_wall / 2a) against Martin &
+    Moyce's fronts (Table 2, T ≤ ``t_max``) and residual column (Table 6) on their clock (eq. 25) and
+    unshifted, with the shift that fits each table alone (:func:`best_shift`): ``shift``, ``front``
+    {a_in: error on the clock}, ``column``, ``front_unshifted`` {a_in: error}, ``column_unshifted``,
+    ``front_fit`` {a_in: (ΔT, error)}, ``column_fit`` (ΔT, error)."""
+    import math
+
+    T, Z, H = np.asarray(T), np.asarray(Z), np.asarray(H)
+    mm = martin_moyce(t_max)
+    tau6, h6 = residual_height_table6()
+    shift = martin_moyce_shift(T, Z)
+
+    def front_error(d, t, z):  # the front against Martin & Moyce (t, z) with the run's clock moved by ΔT = d
+        tm = T - d
+        f = tm <= t_max + 1e-9
+        return rms_relative_error(tm[f], Z[f], t, z)
+
+    def column_error(d):  # the residual column against Table 6, the clock moved by ΔT = d (τ = T / n, n² = 2)
+        tm = (T - d) / math.sqrt(2.0)
+        k = tau6 <= tm[-1]
+        return rms_relative_error(tm, H, tau6[k], h6[k])
+
+    return {"shift": shift,
+            "front": {w: front_error(shift, t, z) for w, (t, z) in mm.items()},
+            "column": column_error(shift),
+            "front_unshifted": {w: front_error(0.0, t, z) for w, (t, z) in mm.items()},
+            "column_unshifted": column_error(0.0),
+            "front_fit": {w: best_shift(lambda d, t=t, z=z: front_error(d, t, z)) for w, (t, z) in mm.items()},
+            "column_fit": best_shift(column_error)}
+
+
 # ---------------------------------------------------------------- Lobovský et al. (2014)
 def lobovsky_front(H: float) -> tuple[np.ndarray, np.ndarray]:
     """Measured front, t* = t √(g/H) against x/H from the gate, before it reaches the end wall."""

@@ -21,7 +21,7 @@ INCH = 0.0254
 
 def dambreak_2d(suite) -> dict:
     from ...plot import _plt
-    from ..analysis import (FRONT_RMS_TOLERANCE, best_shift, koshizuka_oka, martin_moyce, martin_moyce_shift,
+    from ..analysis import (FRONT_RMS_TOLERANCE, koshizuka_oka, martin_moyce, martin_moyce_clocks,
                             residual_height_table6, rms_relative_error)
 
     s = suite.settings["dambreak_2d"]
@@ -30,49 +30,40 @@ def dambreak_2d(suite) -> dict:
     mm = martin_moyce(3.0)
     ko = koshizuka_oka(3.0)
     tau6, h6 = residual_height_table6()
-    shift = martin_moyce_shift(T, Z)
+    clocks = martin_moyce_clocks(T, Z, H)
+    shift = clocks["shift"]
     Tm = T - shift  # the run on Martin & Moyce's clock
     tau, tau_m = T / math.sqrt(2.0), Tm / math.sqrt(2.0)  # τ = t √(g/a) = T / n, n² = 2
     front, front_m = T <= 3.0 + 1e-9, Tm <= 3.0 + 1e-9
-
-    def front_error(d, t, z):  # the front against Martin & Moyce (t, z) with the run's clock moved by ΔT = d
-        tm = T - d
-        f = tm <= 3.0 + 1e-9
-        return rms_relative_error(tm[f], Z[f], t, z)
-
-    def column_error(d):  # the residual column against Table 6, the clock moved by ΔT = d
-        tm = (T - d) / math.sqrt(2.0)
-        k = tau6 <= tm[-1]
-        return rms_relative_error(tm, H, tau6[k], h6[k])
 
     metrics = [metric("time shift ΔT onto Martin & Moyce's clock (front at Z = 1.44 when T = 1.19; > 0: "
                       "the run is late)", shift, "", reference="Martin & Moyce 1952, Table 2 footnote")]
     for w in (1.125, 2.25):
         metrics.append(metric(f"that shift at the experiment's scale, a = {w:g} in", shift * math.sqrt(w * INCH / 19.62)
                               * 1e3, "ms"))
-    for w, (t, z) in mm.items():
+    for w in mm:
         metrics.append(metric(f"front RMS relative error vs Martin & Moyce a = {w:g} in, on their clock (T ≤ 3)",
-                              front_error(shift, t, z), "", MM_CLOCK_TOLERANCE,
+                              clocks["front"][w], "", MM_CLOCK_TOLERANCE,
                               reference="martin_moyce_1952_surge_front_pysph.csv"))
     metrics.append(metric("residual column RMS relative error vs Martin & Moyce Table 6 (n² = 2), on their clock",
-                          column_error(shift), "", MM_CLOCK_TOLERANCE,
+                          clocks["column"], "", MM_CLOCK_TOLERANCE,
                           reference="martin_moyce_1952_tables_universe_status.csv (MM2_table6)"))
-    for w, (t, z) in mm.items():
+    for w in mm:
         metrics.append(metric(f"front RMS relative error vs Martin & Moyce a = {w:g} in, unshifted (released at "
-                              "t = 0; reported)", front_error(0.0, t, z), "",
+                              "t = 0; reported)", clocks["front_unshifted"][w], "",
                               reference="martin_moyce_1952_surge_front_pysph.csv"))
     metrics.append(metric("residual column RMS relative error vs Table 6, unshifted (reported)",
-                          column_error(0.0), "",
+                          clocks["column_unshifted"], "",
                           reference="martin_moyce_1952_tables_universe_status.csv (MM2_table6)"))
     # Which clock each table would want of this run (reported): the shift that fits the front
     # alone against the one that fits the residual column alone. Martin & Moyce's footnote puts the
-    # front's; whether Table 6 shares that origin is what the two numbers test.
-    for w, (t, z) in mm.items():
-        d, e = best_shift(lambda d: front_error(d, t, z))
+    # front's; whether Table 6 shares that origin is what the two numbers test (docs/martin_moyce/clocks.md).
+    for w in mm:
+        d, e = clocks["front_fit"][w]
         metrics += [metric(f"the shift ΔT that fits the front alone to Martin & Moyce a = {w:g} in (T ≤ 3; reported)", d,
                            "", reference="martin_moyce_1952_surge_front_pysph.csv"),
                     metric(f"the front's RMS relative error at that shift, a = {w:g} in (reported)", e, "")]
-    d, e = best_shift(column_error)
+    d, e = clocks["column_fit"]
     metrics += [metric("the shift ΔT that fits the residual column alone to Table 6 (reported)", d, "",
                        reference="martin_moyce_1952_tables_universe_status.csv (MM2_table6)"),
                 metric("the residual column's RMS relative error at that shift (reported)", e, "")]
