@@ -41,6 +41,8 @@ VARIANTS = {
     "sound_speed20": ['method.sound_speed=20.0'],
     "sound_speed20_bulk0.3": ['method.sound_speed=20.0', 'method.bulk_viscosity=0.3'],
     "sound_speed20_bulk1": ['method.sound_speed=20.0', 'method.bulk_viscosity=1.0'],
+    "c20+bv0.3+g0.003+wnc+mbs": ['method.sound_speed=20.0', 'method.bulk_viscosity=0.3', 'method.gamma=0.003',
+                                 'method.divergence="wall_normal_corrected"', 'method.source="mixed_bulk_surface"'],
 }
 
 PROBE = """

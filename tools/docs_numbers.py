@@ -172,7 +172,8 @@ def _pressure_models() -> list[str]:
     """The step cost of the pressure models of docs/method.md §7 against the paper's scheme (each
     run of benchmarks/pressure_models.py, its own table: the variants of one table ran interleaved)."""
     out = []
-    for name in ("pressure_models.json", "pressure_models_sound_speed.json", "pressure_models_bulk.json"):
+    for name in ("pressure_models.json", "pressure_models_sound_speed.json", "pressure_models_bulk.json",
+                 "pressure_models_nearest.json"):
         if (RESULTS / name).exists():
             out += _pressure_models_table(_load(RESULTS / name))
     return out
