@@ -56,8 +56,8 @@ def _case(divisions: int, dt, gate: float, overrides):
     l0 = A / divisions
     path = ROOT / "cases" / "dambreak_2d.toml"
     raw = load_raw(path)
+    raw["time"]["dt"] = dt if dt is not None else raw["time"]["dt"] * l0 / raw["case"]["spacing"]  # dt ∝ l0
     raw["case"]["spacing"] = l0
-    raw["time"]["dt"] = dt if dt is not None else raw["time"]["dt"] * l0 / 0.005
     raw["tank"]["inner_max"] = [0.6, 0.75]
     if gate > 0:
         raw["obstacle"] = [{"min": [A, 0.0], "max": [A + 3 * l0, 2 * A + 0.05], "motion": "linear",

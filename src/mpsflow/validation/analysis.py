@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..particles import FLUID, ParticleSet
@@ -402,8 +404,6 @@ def martin_moyce_clocks(T, Z, H, t_max: float = 3.0) -> dict:
     unshifted, with the shift that fits each table alone (:func:`best_shift`): ``shift``, ``front``
     {a_in: error on the clock}, ``column``, ``front_unshifted`` {a_in: error}, ``column_unshifted``,
     ``front_fit`` {a_in: (ΔT, error)}, ``column_fit`` (ΔT, error)."""
-    import math
-
     T, Z, H = np.asarray(T), np.asarray(Z), np.asarray(H)
     mm = martin_moyce(t_max)
     tau6, h6 = residual_height_table6()
