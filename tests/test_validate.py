@@ -244,7 +244,7 @@ def test_validate_quick_part_writes_a_report_from_its_runs(tmp_path, monkeypatch
 
 @pytest.mark.slow
 def test_validate_quick_whole_suite(tmp_path, monkeypatch, cases_dir):
-    """The whole `--quick` suite (`python -m pytest -m slow`): every check reports; the ones the
+    """The whole `--quick` suite (`python -m pytest -m slow`, run by .ci/run): every check reports; the ones the
     solver is known to pass do (hydrostatic pressure, collapse onset, Ritter, the fronts'
     convergence order, bend mass)."""
     monkeypatch.chdir(cases_dir.parent)
@@ -252,8 +252,8 @@ def test_validate_quick_whole_suite(tmp_path, monkeypatch, cases_dir):
     main(["validate", "--quick", "--out", str(out)])
     rep = json.loads((out / "report.json").read_text())
     checks = {c["name"]: c for c in rep["checks"]}
-    assert set(checks) == {"hydrostatic_2d", "hydrostatic_3d", "collapse_onset", "dambreak_2d", "ritter",
-                           "convergence", "bend"}
+    assert set(checks) == {"hydrostatic_2d", "hydrostatic_3d", "collapse_onset", "dambreak_2d", "lobovsky",
+                           "ritter", "convergence", "bend"}
     assert checks["ritter"]["passed"] and checks["collapse_onset"]["passed"]
     # convergence: both fronts converge (order > 0, errors against Richardson fall); the resolution
     # rule (the coarse pair's difference above one coarse spacing) fails today and is not asserted
