@@ -1,32 +1,68 @@
 #!/usr/bin/env bash
-# GPU check, for a machine with an NVIDIA GPU and numba-cuda preinstalled (no network, no install).
-# Runs the CPU/GPU parity checks on the real GPU, then the timing table on the paper's 0.58 m bend
-# case at its own spacing (l0 = 0.015 m, 1,415,517 particles) for ~150 steps (multigrid-PCG, the
-# default; then 50 steps with Jacobi-PCG for the solver comparison).
-# Results go to $OUT (or ./gpu_check_out). Budget: under 8 minutes on an H100.
+# GPU check, for a machine with an NVIDIA GPU and numba-cuda preinstalled (no network, no install),
+# in one call of at most 8 minutes on a cold machine:
+#   1. parity: every line of tests/helpers/cuda_parity.py all (CPU against CUDA on tiny cases),
+#      the JSON lines kept in $OUT/parity.jsonl, its log in $OUT/parity.log;
+#   2. the timing table on the paper's 0.58 m bend case at its own spacing (l0 = 0.015 m,
+#      1,415,517 particles): multigrid-PCG in float64, Jacobi-PCG, float32, and the CPU's cores;
+#   3. $OUT/gpu_check.json (benchmarks/gpu_check_summary.py): the card's name, each parity line
+#      with its verdict, the bench rows.
+# Each step has its own time limit (their sum is printed first, at most 480 s); the compiled
+# kernels are cached (cuda.jit(cache=True)), so the steps after the first load them.
+# GPU_CHECK_DRY=1: the parity step alone in Numba's CUDA simulator, one step per comparison (the
+# test of this script; no GPU). Results go to $OUT (or ./gpu_check_out).
 set -u
 cd "$(dirname "$0")/.."
 OUT="${OUT:-gpu_check_out}"
 mkdir -p "$OUT"
 export PYTHONPATH="$PWD/src${PYTHONPATH:+:$PYTHONPATH}"
 export PYTHONUNBUFFERED=1
-STEPS="${GPU_CHECK_STEPS:-150}"
+export NUMBA_CUDA_LOW_OCCUPANCY_WARNINGS=0  # fires for every small launch; the log stays readable
+STEPS="${GPU_CHECK_STEPS:-100}"
 CASE="${GPU_CHECK_CASE:-cases/bend/h058.toml}"
-{
-  echo "== nvidia-smi"; nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv 2>&1
-  echo "== python"; python3 -c "import sys, numba, numpy; from numba import cuda; print(sys.version); print('numba', numba.__version__, 'numpy', numpy.__version__); print(cuda.get_current_device().name)"
-} 2>&1 | tee "$OUT/env.txt"
-echo "== parity on the GPU (CPU and CUDA, same tiny cases)" | tee "$OUT/parity.txt"
-timeout 300 python3 tests/helpers/cuda_parity.py all 2>&1 | tail -n 19 | tee -a "$OUT/parity.txt"
-echo "== bench: cuda, $CASE, $STEPS steps" | tee "$OUT/bench.txt"
-timeout 300 python3 -m mpsflow.bench "$CASE" --steps "$STEPS" --warmup 10 \
-  --devices cuda --json "$OUT/bench_cuda.json" 2>&1 | tee -a "$OUT/bench.txt"
-echo "== bench: cuda, Jacobi-PCG instead of the multigrid (the solver comparison on the GPU)" | tee -a "$OUT/bench.txt"
-timeout 150 python3 -m mpsflow.bench "$CASE" --steps 50 --warmup 5 --set method.solver=jacobi_cg \
-  --devices cuda --json "$OUT/bench_cuda_jacobi.json" 2>&1 | tee -a "$OUT/bench.txt"
-timeout 120 python3 -m mpsflow.bench "$CASE" --steps "$STEPS" --warmup 10 \
-  --devices cuda --precision float32 --json "$OUT/bench_cuda_f32.json" 2>&1 | tee -a "$OUT/bench.txt"
-echo "== bench: all CPU cores, same case, a few steps (for the table)" | tee -a "$OUT/bench.txt"
-timeout 240 python3 -m mpsflow.bench "$CASE" --steps 5 --warmup 2 \
-  --devices cpu --json "$OUT/bench_cpu.json" 2>&1 | tee -a "$OUT/bench.txt"
-echo "done; results in $OUT"
+DRY="${GPU_CHECK_DRY:-0}"
+# seconds: env, parity, bench float64, Jacobi, float32, CPU
+LIMITS=(10 160 110 50 50 100)
+if [ "$DRY" = "1" ]; then
+  export NUMBA_ENABLE_CUDASIM=1 MPSFLOW_PARITY_STEPS=1
+  LIMITS=(20 900 0 0 0 0)
+fi
+total=0; for l in "${LIMITS[@]}"; do total=$((total + l)); done
+echo "== gpu_check: steps' limits ${LIMITS[*]} s, total $total s" | tee "$OUT/steps.txt"
+started=$(date +%s)
+
+step() {  # step NAME LIMIT COMMAND...: run it under its limit, log rc and time
+  local name=$1 limit=$2 t0 rc
+  shift 2
+  t0=$(date +%s)
+  timeout "$limit" "$@"
+  rc=$?
+  echo "== $name: rc $rc, $(( $(date +%s) - t0 )) s (limit $limit s)" | tee -a "$OUT/steps.txt"
+}
+
+if [ "$DRY" = "1" ]; then
+  printf 'name, memory.total [MiB], driver_version\nCUDA simulator, 0 MiB, none\n' > "$OUT/env.txt"
+else
+  step nvidia-smi "${LIMITS[0]}" nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > "$OUT/env.txt" 2>&1
+  python3 -c "import sys, numba, numpy; print(sys.version); print('numba', numba.__version__, 'numpy', numpy.__version__)" \
+    >> "$OUT/env.txt" 2>&1
+fi
+
+# stdout holds the JSON lines (kept: every line starting with '{'); warnings and tracebacks go to the log
+step parity "${LIMITS[1]}" python3 tests/helpers/cuda_parity.py all > "$OUT/parity.out" 2> "$OUT/parity.log"
+grep '^{' "$OUT/parity.out" > "$OUT/parity.jsonl"
+
+if [ "$DRY" != "1" ]; then
+  step "bench cuda float64, $CASE, $STEPS steps" "${LIMITS[2]}" python3 -m mpsflow.bench "$CASE" --steps "$STEPS" \
+    --warmup 5 --devices cuda --json "$OUT/bench_cuda.json" > "$OUT/bench.txt" 2>&1
+  step "bench cuda, Jacobi-PCG" "${LIMITS[3]}" python3 -m mpsflow.bench "$CASE" --steps 30 --warmup 3 \
+    --set method.solver=jacobi_cg --devices cuda --json "$OUT/bench_cuda_jacobi.json" >> "$OUT/bench.txt" 2>&1
+  step "bench cuda float32" "${LIMITS[4]}" python3 -m mpsflow.bench "$CASE" --steps "$STEPS" --warmup 5 \
+    --devices cuda --precision float32 --json "$OUT/bench_cuda_f32.json" >> "$OUT/bench.txt" 2>&1
+  step "bench cpu, all cores" "${LIMITS[5]}" python3 -m mpsflow.bench "$CASE" --steps 3 --warmup 1 \
+    --devices cpu --json "$OUT/bench_cpu.json" >> "$OUT/bench.txt" 2>&1
+fi
+python3 benchmarks/gpu_check_summary.py "$OUT" | tee "$OUT/summary.txt"
+rc=${PIPESTATUS[0]}
+echo "== gpu_check done in $(( $(date +%s) - started )) s; results in $OUT" | tee -a "$OUT/steps.txt"
+exit "$rc"

@@ -189,6 +189,29 @@ def test_shared_memory_block_reductions(gpu_config):
     d = _run("reductions", env_extra={"MPSFLOW_SIM_GPU_CONFIG": gpu_config})
     assert d["threads_per_block"] == (256 if gpu_config == "1" else 32) and d["blocks"] == 3
     assert d["sum_error"] < 1e-12 and d["max_error"] == 0.0
+    assert d["nan_max"] == [float("inf"), float("inf")]  # a NaN is never dropped by the maximum
+
+
+def test_coincident_particles_give_the_same_finite_answer_on_both_devices():
+    """Two fluid particles at one position: the pair sums skip it the same way on the CPU and in
+    the simulator (docs/method.md §4, "Coincident particles"), no inf or NaN on either."""
+    d = _run("coincident")
+    assert d["finite_cpu"] and d["finite_cuda"]
+    assert d["p_scale"] > 0.0 and d["max_abs_p"] <= 1e-6 * d["p_scale"]
+    assert d["max_abs_pos"] <= 1e-9 and d["max_abs_vel"] <= 1e-7
+
+
+def test_cuda_pcg_reads_its_scalars_once_every_few_iterations():
+    """The CUDA PCG keeps alpha, beta and the residual on the device: inside the solve the host
+    reads the scalars once every few iterations (backend_cuda.DevicePcg), and sends nothing
+    but the multigrid's coarsest inverse."""
+    d = _run("transfers")
+    for solver in ("mg_cg", "jacobi_cg"):
+        c = d[solver]
+        assert c["pcg_iterations"] > 8 * c["steps"]
+        assert c["solve_to_host_per_iteration"] <= 0.4, c  # the host-driven loop read 3 per iteration
+    # the multigrid's set-up: its active cells per level and its coarsest level, once per solve
+    assert d["jacobi_cg"]["solve_to_device_per_step"] == 0
 
 
 @pytest.mark.parametrize("gpu_config", ["0", "1"])

@@ -26,7 +26,6 @@ from . import operators as op
 from .particles import FLUID, ParticleSet
 from .backends import normal_or_placeholder
 from .multigrid import CellMultigrid
-from .pressure import solve_pcg, solve_pcg_preconditioned
 
 SIM = os.environ.get("NUMBA_ENABLE_CUDASIM", "0") == "1"
 # The simulator runs each thread as a Python thread: it uses small blocks and plain atomics unless
@@ -63,10 +62,11 @@ def block_sum_shared(value, out, slot):
 
 @cuda.jit(device=True)
 def block_max_shared(value, out, slot):
-    """Maximum of ``value`` over the block into out[slot] (values >= 0), like block_sum_shared."""
+    """Maximum of ``value`` over the block into out[slot], like block_sum_shared. A NaN counts as
+    +inf (CUDA's max and atomic max drop a NaN; here it reaches the host as a non-finite maximum)."""
     sm = cuda.shared.array(TPB, float64)
     t = cuda.threadIdx.x
-    sm[t] = value
+    sm[t] = math.inf if value != value else value
     cuda.syncthreads()
     step = TPB // 2
     while step > 0:
@@ -85,7 +85,8 @@ def sum_atomic(value, out, slot):
 
 @cuda.jit(device=True)
 def max_atomic(value, out, slot):
-    cuda.atomic.max(out, slot, value)
+    """As block_max_shared, a NaN counted as +inf."""
+    cuda.atomic.max(out, slot, math.inf if value != value else value)
 
 
 # The simulator runs threads as Python threads: its barriers are slow, its atomics fast.
@@ -94,7 +95,7 @@ _block_max = block_max_shared if GPU_CONFIG else max_atomic
 
 
 # ---------------------------------------------------------------- neighbour search
-@cuda.jit
+@cuda.jit(cache=True)
 def k_cell_count(pos, ptype, ox, oy, oz, inv_w, nx, ny, nz, cell, counts):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
@@ -103,7 +104,7 @@ def k_cell_count(pos, ptype, ox, oy, oz, inv_w, nx, ny, nz, cell, counts):
         cuda.atomic.add(counts, c, 1)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_exclusive_scan(src, dst, n):
     """dst[i] = sum(src[:i]) for i <= n, in one block: chunked serial sums + a scan of chunk sums."""
     sm = cuda.shared.array(SCAN_THREADS, int64)
@@ -130,7 +131,7 @@ def k_exclusive_scan(src, dst, n):
         acc += src[k]
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_cell_scatter(cell, fill, sorted_idx):
     i = cuda.grid(1)
     if i < cell.shape[0]:
@@ -138,7 +139,7 @@ def k_cell_scatter(cell, fill, sorted_idx):
         sorted_idx[k] = i
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_sort_cells(cell_start, sorted_idx, ncells):
     """Insertion sort of each cell's particle indices: the CPU's (stable) order."""
     c = cuda.grid(1)
@@ -154,7 +155,7 @@ def k_sort_cells(cell_start, sorted_idx, ncells):
             sorted_idx[m + 1] = v
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, nz, r2, nbr, nbr_count,
                  capacity, overflow):
     i = cuda.grid(1)
@@ -168,7 +169,7 @@ def k_neighbours(pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx, ny, 
 
 
 # ---------------------------------------------------------------- explicit stages
-@cuda.jit
+@cuda.jit(cache=True)
 def k_viscosity_gravity(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_lap, lap_coef, nu, dt, gx, gy, gz, vel_star):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
@@ -178,7 +179,7 @@ def k_viscosity_gravity(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_la
         vel_star[2, i] = w
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_move(pos, vel, ptype, dt, out):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
@@ -188,7 +189,7 @@ def k_move(pos, vel, ptype, dt, out):
         out[2, i] = z
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_move_walls(pos, body, shift, vwall, pos_out, vel_out):
     i = cuda.grid(1)
     if i < body.shape[0]:
@@ -202,7 +203,7 @@ def k_move_walls(pos, body, shift, vwall, pos_out, vel_out):
             vel_out[2, i] = w
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_collision(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restitution, vel_out):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
@@ -212,7 +213,7 @@ def k_collision(pos, vel, ptype, nbr, nbr_base, nbr_count, stride, dist, restitu
         vel_out[2, i] = w
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_collision_move(pos, vel_old, vel_new, dt):
     i = cuda.grid(1)
     if i < pos.shape[1]:
@@ -221,7 +222,7 @@ def k_collision_move(pos, vel_old, vel_new, dt):
         pos[2, i] += dt * (vel_new[2, i] - vel_old[2, i])
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_number_density_and_surface(pos, ptype, nbr, nbr_base, nbr_count, stride, re, n0, d_over_n0, low, high, alpha_f0,
                                  solve_surface, ndens, surface, bc):
     i = cuda.grid(1)
@@ -233,7 +234,7 @@ def k_number_density_and_surface(pos, ptype, nbr, nbr_base, nbr_count, stride, r
         bc[i] = op.pressure_role(ptype[i], role, solve_surface)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_ppe_system(pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho,
                  dt, re_lap, lap_coef, n0_lap, div_form, dim, src_form, lap_form, normal, compress, p_old,
                  insulate_dry_walls, b, row_len, col, val, diag):
@@ -246,14 +247,14 @@ def k_ppe_system(pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, 
         diag[i] = d
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_relax_memory(pressure, memory, w):
     i = cuda.grid(1)
     if i < pressure.shape[0]:
         op.relax_memory(i, pressure, memory, w)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_clip_and_zero(pressure, bc, clip):
     i = cuda.grid(1)
     if i < pressure.shape[0]:
@@ -261,7 +262,7 @@ def k_clip_and_zero(pressure, bc, clip):
             pressure[i] = 0.0
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form,
                           n0, dim, dt, rho, ds_dist, memory, alpha, vel):
     i = cuda.grid(1)
@@ -273,7 +274,7 @@ def k_gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_cou
         vel[2, i] = w
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_shift(pos, vel, ptype, surface, nbr, nbr_base, nbr_count, stride, re, n0, coef, cap, out):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
@@ -284,7 +285,7 @@ def k_shift(pos, vel, ptype, surface, nbr, nbr_base, nbr_count, stride, re, n0, 
         out[2, i] = pos[2, i] + dz
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, so1, so2, inv_l0, out):
     i = cuda.grid(1)
     lost = 0.0
@@ -293,7 +294,7 @@ def k_remove_escaped(pos, vel, ptype, lo0, lo1, lo2, hi0, hi1, hi2, solid, so0, 
     _block_sum(lost, out, 0)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_fluid_stats(pos_a, pos_b, vel, ptype, surface, out):
     """out[0] = max |V|², out[1] = max |pos_a - pos_b|², out[2] += surface count (fluid only)."""
     i = cuda.grid(1)
@@ -310,7 +311,7 @@ def k_fluid_stats(pos_a, pos_b, vel, ptype, surface, out):
     _block_sum(surf, out, 2)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_probe_sums(pos, ptype, pressure, points, radii, out):
     """out[2k] += Σ W, out[2k + 1] += Σ W P of pressure probe k (docs/method.md eq. 42)."""
     i = cuda.grid(1)
@@ -324,7 +325,7 @@ def k_probe_sums(pos, ptype, pressure, points, radii, out):
         _block_sum(wp, out, 2 * k + 1)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_gauge_tops(pos, ptype, ndens, points, radii, up, n_min, out):
     """out[k] = max(out[k], the highest fluid particle at level gauge k) (docs/method.md eq. 43)."""
     i = cuda.grid(1)
@@ -335,14 +336,14 @@ def k_gauge_tops(pos, ptype, ndens, points, radii, up, n_min, out):
         _block_max(h, out, k)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_gather(src, dst, order):
     i = cuda.grid(1)
     if i < order.shape[0]:
         dst[i] = src[order[i]]
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_gather3(src, dst, order):
     i = cuda.grid(1)
     if i < order.shape[0]:
@@ -353,8 +354,32 @@ def k_gather3(src, dst, order):
 
 
 # ---------------------------------------------------------------- PCG loops
-@cuda.jit
-def k_residual(row_base, row_len, stride, col, val, diag, x, b, r, p, precondition, sums):
+# The PCG's scalars stay on the device (one float64 vector ``sc``): b·b, then per iteration parity
+# k = it % 2 the r·r and r·z it starts from (RR[k], RZ[k]) and forms for the next (RR[1 - k],
+# RZ[1 - k]), p·q (PQ[k]), and the solve's end (STOPPED = 1, ITERS). Each kernel reads only what an
+# earlier kernel finished, and zeroes the sums that a later kernel fills, so the host neither sends
+# nor reads a scalar inside the loop: it reads ``sc`` once every few iterations to see if it is done.
+SC_BB = 0
+SC_RR = (1, 3)
+SC_RZ = (2, 4)
+SC_PQ = (5, 6)
+SC_JUNK = 7  # where a general M's loops put the sums it forms itself
+SC_STOPPED = 8
+SC_ITERS = 9
+SC_SIZE = 10
+
+
+@cuda.jit(cache=True)
+def k_pcg_reset(sc):
+    i = cuda.grid(1)
+    if i < sc.shape[0]:
+        sc[i] = 0.0
+
+
+@cuda.jit(cache=True)
+def k_pcg_residual(row_base, row_len, stride, col, val, diag, x, b, r, p, precondition, general, sc):
+    """r = b - A x, p = M^-1 r; sc: b·b, r·r and r·z of iteration 0 (a ``general`` M: the third
+    sum goes to SC_JUNK, as that M's r·z comes from its own loop)."""
     i = cuda.grid(1)
     s0 = 0.0
     s1 = 0.0
@@ -367,25 +392,55 @@ def k_residual(row_base, row_len, stride, col, val, diag, x, b, r, p, preconditi
         s0 = b[i] * b[i]
         s1 = ri * ri
         s2 = ri * zi
-    _block_sum(s0, sums, 0)
-    _block_sum(s1, sums, 1)
-    _block_sum(s2, sums, 2)
+    _block_sum(s0, sc, SC_BB)
+    _block_sum(s1, sc, SC_RR[0])
+    _block_sum(s2, sc, SC_JUNK if general else SC_RZ[0])
 
 
-@cuda.jit
-def k_matvec_dot(row_base, row_len, stride, col, val, diag, p, q, sums):
+@cuda.jit(cache=True)
+def k_pcg_matvec_dot(row_base, row_len, stride, col, val, diag, p, q, x, tol2, it, sc):
+    """Iteration ``it`` starts if the solve has not stopped and r·r > tol² b·b; else it records the
+    stop. q = A p, PQ[k] = p·q; RR[1 - k], RZ[1 - k] zeroed for this iteration's sums. b = 0: x = 0."""
     i = cuda.grid(1)
+    k = it % 2
+    bb = sc[SC_BB]
+    if it == 0 and bb == 0.0 and i < x.shape[0]:
+        x[i] = 0.0
+    if sc[SC_STOPPED] != 0.0 or not (bb > 0.0 and sc[SC_RR[k]] > tol2 * bb):  # the same in every thread
+        if i == 0 and sc[SC_STOPPED] == 0.0:
+            sc[SC_ITERS] = it
+            sc[SC_STOPPED] = 1.0
+        return
+    if i == 0:
+        sc[SC_RR[1 - k]] = 0.0
+        sc[SC_RZ[1 - k]] = 0.0
     s = 0.0
     if i < p.shape[0]:
         qi = op.row_times(i, row_base, row_len, stride, col, val, diag, p)
         q[i] = qi
         s = p[i] * qi
-    _block_sum(s, sums, 0)
+    _block_sum(s, sc, SC_PQ[k])
 
 
-@cuda.jit
-def k_update(x, r, p, q, diag, alpha, precondition, sums):
+@cuda.jit(cache=True)
+def k_pcg_update(x, r, p, q, diag, precondition, general, it, sc):
+    """alpha = RZ[k] / PQ[k]; x += alpha p, r -= alpha q; RR[1 - k] = r·r, RZ[1 - k] = r·z (M the
+    diagonal or the identity; a ``general`` M: r·z from M's own loop). A breakdown (p·q not > 0,
+    with a general M r·z too, or NaN) stops the solve at ``it`` iterations."""
     i = cuda.grid(1)
+    if sc[SC_STOPPED] != 0.0:
+        return
+    k = it % 2
+    pq = sc[SC_PQ[k]]
+    rz = sc[SC_RZ[k]]
+    if not (pq > 0.0 and (rz > 0.0 or not general)):
+        if i == 0:
+            sc[SC_ITERS] = it
+            sc[SC_STOPPED] = 1.0
+        return
+    alpha = rz / pq
+    if i == 0:
+        sc[SC_PQ[1 - k]] = 0.0
     a = 0.0
     c = 0.0
     if i < x.shape[0]:
@@ -394,93 +449,142 @@ def k_update(x, r, p, q, diag, alpha, precondition, sums):
         r[i] = ri
         a = ri * ri
         c = ri * ri / diag[i] if precondition else ri * ri
-    _block_sum(a, sums, 0)
-    _block_sum(c, sums, 1)
+    _block_sum(a, sc, SC_RR[1 - k])
+    _block_sum(c, sc, SC_JUNK if general else SC_RZ[1 - k])
 
 
-@cuda.jit
-def k_direction(p, r, diag, beta, precondition):
+@cuda.jit(cache=True)
+def k_pcg_direction(p, r, diag, precondition, it, sc):
+    """p = M^-1 r + beta p, beta = RZ[1 - k] / RZ[k] (M the diagonal or the identity)."""
     i = cuda.grid(1)
+    if sc[SC_STOPPED] != 0.0:
+        return
+    k = it % 2
+    beta = sc[SC_RZ[1 - k]] / sc[SC_RZ[k]]
     if i < p.shape[0]:
         z = r[i] / diag[i] if precondition else r[i]
         p[i] = z + beta * p[i]
 
 
-@cuda.jit
-def k_dot(a, b, sums):
+@cuda.jit(cache=True)
+def k_pcg_direction_z(p, z, it, sc):
+    """p = z + beta p, beta = RZ[1 - k] / RZ[k] (z = M r from a general M)."""
     i = cuda.grid(1)
-    s = 0.0
-    if i < a.shape[0]:
-        s = a[i] * b[i]
-    _block_sum(s, sums, 0)
+    if sc[SC_STOPPED] != 0.0:
+        return
+    k = it % 2
+    beta = sc[SC_RZ[1 - k]] / sc[SC_RZ[k]]
+    if i < p.shape[0]:
+        p[i] = z[i] + beta * p[i]
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_direction_z(p, z, beta):
     i = cuda.grid(1)
     if i < p.shape[0]:
         p[i] = z[i] + beta * p[i]
 
 
-@cuda.jit
-def k_zero(x):
+@cuda.jit(cache=True)
+def k_dot_into(a, b, sc, slot):
     i = cuda.grid(1)
-    if i < x.shape[0]:
-        x[i] = 0.0
+    s = 0.0
+    if i < a.shape[0]:
+        s = a[i] * b[i]
+    _block_sum(s, sc, slot)
 
 
-class CudaPcgKernels:
-    """The PCG loops of :mod:`mpsflow.pressure` on the GPU; each returns its sums to the host."""
+class DevicePcg:
+    """:func:`mpsflow.pressure.solve_pcg` and :func:`~mpsflow.pressure.solve_pcg_preconditioned`
+    with their scalars on the GPU: the same arithmetic and stopping rule (iterations and answers
+    as the host-driven loop gives), the host reading the scalars once every few iterations.
+
+    ``reads`` counts those reads (the loop's only device-to-host copies)."""
+
+    FIRST_CHECK = 4  # iterations before the first look
+    MAX_BATCH = 16  # at most this many iterations between two looks
 
     def __init__(self):
-        self.sums = cuda.device_array(4, dtype=np.float64)
+        self.sc = cuda.device_array(SC_SIZE, dtype=np.float64)
+        self.reads = 0
 
-    def _sums(self, k):
-        h = self.sums.copy_to_host()
-        return tuple(float(v) for v in h[:k])
+    def _look(self):
+        self.reads += 1
+        return self.sc.copy_to_host()
 
-    def _clear(self):
-        self.sums.copy_to_device(np.zeros(4))
+    def _run(self, iteration, tol, max_iter):
+        """Launch ``iteration(it)`` in batches; the batch after a look is the iterations that the
+        residual's rate since the last look predicts are left (at least 1)."""
+        it, batch, seen = 0, self.FIRST_CHECK, None
+        h = None
+        while it < max_iter:
+            for j in range(min(batch, max_iter - it)):
+                iteration(it + j)
+            it = min(it + batch, max_iter)
+            h = self._look()
+            if h[SC_STOPPED] != 0.0:
+                break
+            rr, stop = h[SC_RR[it % 2]], tol * tol * h[SC_BB]
+            batch = self.FIRST_CHECK
+            if seen is not None and 0.0 < rr < seen[1] and stop > 0.0:
+                rate = math.log(rr / seen[1]) / (it - seen[0])
+                batch = min(self.MAX_BATCH, max(1, math.ceil(math.log(stop / rr) / rate)))
+            seen = (it, rr)
+        if h is None:
+            h = self._look()
+        iters = int(h[SC_ITERS]) if h[SC_STOPPED] != 0.0 else max_iter
+        if h[SC_BB] == 0.0:
+            return 0, 0.0
+        return iters, math.sqrt(h[SC_RR[iters % 2]] / h[SC_BB])
 
-    def residual(self, row_base, row_len, stride, col, val, diag, x, b, r, p, pre):
-        self._clear()
-        k_residual[_blocks(x.shape[0]), TPB](row_base, row_len, stride, col, val, diag, x, b, r, p, pre, self.sums)
-        return self._sums(3)
+    def solve(self, matrix, b, x, tol, max_iter, precondition, work):
+        """CG with M = diag(A) (``precondition``) or the identity; ``work`` = r, p, q."""
+        r, p, q = work
+        nb_, sc, tol2 = _blocks(x.shape[0]), self.sc, tol * tol
+        k_pcg_reset[1, 32](sc)
+        k_pcg_residual[nb_, TPB](*matrix, x, b, r, p, precondition, False, sc)
 
-    def matvec_dot(self, row_base, row_len, stride, col, val, diag, p, q):
-        self._clear()
-        k_matvec_dot[_blocks(p.shape[0]), TPB](row_base, row_len, stride, col, val, diag, p, q, self.sums)
-        return self._sums(1)[0]
+        def iteration(it):
+            k_pcg_matvec_dot[nb_, TPB](*matrix, p, q, x, tol2, it, sc)
+            k_pcg_update[nb_, TPB](x, r, p, q, matrix[5], precondition, False, it, sc)
+            k_pcg_direction[nb_, TPB](p, r, matrix[5], precondition, it, sc)
 
-    def update(self, x, r, p, q, diag, alpha, pre):
-        self._clear()
-        k_update[_blocks(x.shape[0]), TPB](x, r, p, q, diag, alpha, pre, self.sums)
-        return self._sums(2)
+        return self._run(iteration, tol, max_iter)
 
-    def direction(self, p, r, diag, beta, pre):
-        k_direction[_blocks(p.shape[0]), TPB](p, r, diag, beta, pre)
+    def solve_preconditioned(self, matrix, b, x, tol, max_iter, apply_m, work):
+        """PCG with a general M: ``apply_m(r, z, dot)`` sets z = M r and adds r·z into
+        ``dot`` = (sc, slot) if its last loop forms it (returns True), else returns False."""
+        r, p, q, z = work
+        nb_, sc, tol2 = _blocks(x.shape[0]), self.sc, tol * tol
 
-    def zero(self, x):
-        k_zero[_blocks(x.shape[0]), TPB](x)
+        def m_times(slot):
+            if not apply_m(r, z, (sc, slot)):
+                k_dot_into[nb_, TPB](r, z, sc, slot)
 
-    def dot(self, a, b):
-        self._clear()
-        k_dot[_blocks(a.shape[0]), TPB](a, b, self.sums)
-        return self._sums(1)[0]
+        k_pcg_reset[1, 32](sc)
+        k_pcg_residual[nb_, TPB](*matrix, x, b, r, p, False, True, sc)
+        m_times(SC_RZ[0])
+        k_direction_z[nb_, TPB](p, z, 0.0)
 
-    def direction_z(self, p, z, beta):
-        k_direction_z[_blocks(p.shape[0]), TPB](p, z, beta)
+        def iteration(it):
+            k = it % 2
+            k_pcg_matvec_dot[nb_, TPB](*matrix, p, q, x, tol2, it, sc)
+            k_pcg_update[nb_, TPB](x, r, p, q, matrix[5], False, True, it, sc)
+            m_times(SC_RZ[1 - k])
+            k_pcg_direction_z[nb_, TPB](p, z, it, sc)
+
+        return self._run(iteration, tol, max_iter)
 
 
 # ---------------------------------------------------------------- multigrid preconditioner loops
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_cell_codes(cell, nx, ny, code):
     i = cuda.grid(1)
     if i < cell.shape[0]:
         code[i] = mg.cell_code(cell[i], nx, ny)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_galerkin_particles(cell_start, sorted_idx, code, bc, row_base, row_len, stride, col, val, diag,
                             nx, ny, nz, A, active):
     c = cuda.grid(1)
@@ -489,42 +593,42 @@ def k_mg_galerkin_particles(cell_start, sorted_idx, code, bc, row_base, row_len,
                                   1.0, nx, ny, A, active)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_galerkin_coarsen(Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc):
     c = cuda.grid(1)
     if c < Ac.shape[0]:
         mg.galerkin_coarse_cell(c, Af, activef, nxf, nyf, nzf, Ac, activec, nxc, nyc)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_restrict_particles(cell_start, sorted_idx, bc, r, rc, act):
     a = cuda.grid(1)
     if a < act.shape[0]:
         rc[act[a]] = mg.restrict_particle_cell(act[a], cell_start, sorted_idx, bc, r)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_prolong_particles(cell, bc, ec, x):
     i = cuda.grid(1)
     if i < x.shape[0] and bc[i] == op.INNER:
         x[i] += ec[cell[i]]
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_restrict_coarsen(rf, activef, nxf, nyf, nzf, rc, act, nxc, nyc):
     a = cuda.grid(1)
     if a < act.shape[0]:
         rc[act[a]] = mg.restrict_coarse_cell(act[a], rf, activef, nxf, nyf, nzf, nxc, nyc)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_prolong_coarsen(ec, act, nxc, nyc, xf, activef, nxf, nyf, nzf):
     a = cuda.grid(1)
     if a < act.shape[0]:
         mg.prolong_coarse_cell(act[a], ec, xf, activef, nxf, nyf, nzf, nxc, nyc)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_stencil_smooth_first(A, b, x, act, omega):
     a = cuda.grid(1)
     if a < act.shape[0]:
@@ -532,7 +636,7 @@ def k_mg_stencil_smooth_first(A, b, x, act, omega):
         x[c] = omega * b[c] / A[c, mg.SELF]
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_stencil_residual(A, b, x, r, act, nx, ny):
     a = cuda.grid(1)
     if a < act.shape[0]:
@@ -540,7 +644,7 @@ def k_mg_stencil_residual(A, b, x, r, act, nx, ny):
         r[c] = b[c] - mg.stencil_row(A, x, c, nx, ny)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_stencil_correct(A, r, x, act, omega):
     a = cuda.grid(1)
     if a < act.shape[0]:
@@ -548,7 +652,7 @@ def k_mg_stencil_correct(A, r, x, act, omega):
         x[c] += omega * r[c] / A[c, mg.SELF]
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_coarsest(inv, idx, b, x):
     a = cuda.grid(1)
     if a < idx.shape[0]:
@@ -558,32 +662,32 @@ def k_mg_coarsest(inv, idx, b, x):
         x[idx[a]] = s
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_particle_smooth_first(b, diag, bc, x, omega):
     i = cuda.grid(1)
     if i < b.shape[0]:
         x[i] = omega * b[i] / diag[i] if bc[i] == op.INNER else 0.0
 
 
-@cuda.jit
-def k_mg_particle_combine(r, diag, bc, cell, ec, omega, z, sums):
+@cuda.jit(cache=True)
+def k_mg_particle_combine(r, diag, bc, cell, ec, omega, z, sums, slot):
     i = cuda.grid(1)
     s = 0.0
     if i < r.shape[0]:
         zi = omega * r[i] / diag[i] + ec[cell[i]] if bc[i] == op.INNER else 0.0
         z[i] = zi
         s = r[i] * zi
-    _block_sum(s, sums, 0)
+    _block_sum(s, sums, slot)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_particle_residual(row_base, row_len, stride, col, val, diag, b, x, r):
     i = cuda.grid(1)
     if i < b.shape[0]:
         r[i] = b[i] - op.row_times(i, row_base, row_len, stride, col, val, diag, x)
 
 
-@cuda.jit
+@cuda.jit(cache=True)
 def k_mg_particle_correct(diag, bc, r, x, omega):
     i = cuda.grid(1)
     if i < x.shape[0] and bc[i] == op.INNER:
@@ -672,12 +776,9 @@ class CudaMgKernels:
         k_mg_particle_smooth_first[_blocks(r.shape[0]), TPB](r, matrix[5], bc, z, omega)
 
     @staticmethod
-    def particle_combine(r, matrix, bc, cell, L, z, omega):
-        if L.sums is None:
-            L.sums = cuda.device_array(1, dtype=np.float64)
-        L.sums.copy_to_device(np.zeros(1))
-        k_mg_particle_combine[_blocks(r.shape[0]), TPB](r, matrix[5], bc, cell, L.x, omega, z, L.sums)
-        return float(L.sums.copy_to_host()[0])
+    def particle_combine(r, matrix, bc, cell, L, z, omega, dot):
+        """z = ω D^-1 r + the coarse correction; r·z added into dot = (device scalars, slot)."""
+        k_mg_particle_combine[_blocks(r.shape[0]), TPB](r, matrix[5], bc, cell, L.x, omega, z, *dot)
 
     @staticmethod
     def particle_residual(matrix, b, x, r):
@@ -702,7 +803,7 @@ class CudaBackend:
             raise ValueError(f"unknown precision {precision!r}")
         self.precision = precision
         self.dtype = np.float64 if precision == "float64" else np.float32
-        self.pcg = CudaPcgKernels()
+        self.pcg = DevicePcg()
         self.stats = cuda.device_array(4, dtype=np.float64)
         self.device_name = "CUDA simulator" if SIM else cuda.get_current_device().name
         if isinstance(self.device_name, bytes):
@@ -759,6 +860,11 @@ class CudaBackend:
         s.col = cuda.device_array(m, dtype=np.uint32)
         # PPE off-diagonals (method.matrix_precision); float32 runs store everything in float32
         s.val = cuda.device_array(m, dtype=np.float32 if self.dtype == np.float32 else np.dtype(s.params.matrix_dtype))
+
+    def synchronize(self):
+        """Wait for the kernels launched so far (launches return at once: a stage's time is its
+        work only once the device has finished it)."""
+        cuda.synchronize()
 
     def download(self, s) -> ParticleSet:
         p = ParticleSet(pos=s.pos.copy_to_host().astype(np.float64), vel=s.vel.copy_to_host().astype(np.float64),
@@ -909,11 +1015,10 @@ class CudaBackend:
             if s.multigrid is None:
                 s.multigrid = CellMultigrid(s.grid.shape, CudaMgKernels, pm.mg_particle_level)
             s.multigrid.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)
-            it, res = solve_pcg_preconditioned(self.pcg, matrix, s.b, s.pressure, pm.tol, pm.max_iter,
-                                               s.multigrid.apply, s.work)
+            it, res = self.pcg.solve_preconditioned(matrix, s.b, s.pressure, pm.tol, pm.max_iter,
+                                                    s.multigrid.apply, s.work)
         else:
-            it, res = solve_pcg(self.pcg, matrix, s.b, s.pressure, pm.tol, pm.max_iter, pm.precondition,
-                                s.work[:3])
+            it, res = self.pcg.solve(matrix, s.b, s.pressure, pm.tol, pm.max_iter, pm.precondition, s.work[:3])
         k_clip_and_zero[nb_, TPB](s.pressure, s.bc, pm.clip)
         return it, res
 

@@ -89,6 +89,9 @@ class CpuBackend:
             raise ValueError("the CPU backend runs in float64; float32 is a CUDA option")
         self.precision = precision
 
+    def synchronize(self):
+        """Wait for the work launched so far (the CPU's loops return when done: nothing to wait for)."""
+
     # -------------------------------------------------------------- memory
     def upload(self, particles: ParticleSet, params, grid, domain) -> CpuState:
         n = particles.n

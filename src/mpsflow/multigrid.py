@@ -323,7 +323,6 @@ class Level:
     r: object
     act: object = None  # indices of the active cells (device array on CUDA)
     n_act: int = 0
-    sums: object = None  # level 0 on CUDA: the device buffer of the fused dot product
     half: object = None  # level 0 on the CPU: the halves G summed over the upper triangle
     code: object = None  # level 0 only: cell_code of every particle's cell
 
@@ -389,9 +388,11 @@ class CellMultigrid:
         o.stencil_residual(L)
         o.stencil_correct(L, OMEGA)
 
-    def apply(self, r, z):
+    def apply(self, r, z, dot=None):
         """z = M r for a particle vector r (zero off the inner particles); returns r·z where the
-        last loop computes it anyway ('additive'), else None.
+        last loop computes it anyway ('additive'), else None. With ``dot`` (the GPU's device
+        scalars and a slot: :class:`mpsflow.backend_cuda.DevicePcg`) r·z is added there instead, and
+        the return says whether it was (True) or is left to the caller (False).
 
         'additive': z = ω D^-1 r + P M_c P^T r — the Jacobi term and the coarse correction of r,
         added in one loop with the dot product (no particle-matrix product); 'v_cycle': the
@@ -402,7 +403,10 @@ class CellMultigrid:
             L0 = self.levels[0]
             o.restrict_particles(self.cell_start, self.sorted_idx, self.bc, r, L0)
             self._cycle(0)
-            return o.particle_combine(r, self.matrix, self.bc, self.cell, L0, z, OMEGA_ADDITIVE)
+            if dot is None:
+                return o.particle_combine(r, self.matrix, self.bc, self.cell, L0, z, OMEGA_ADDITIVE)
+            o.particle_combine(r, self.matrix, self.bc, self.cell, L0, z, OMEGA_ADDITIVE, dot)
+            return True
         if self.fine_r is None or self.fine_r.shape[0] != r.shape[0]:
             self.fine_r = o.zeros(r.shape[0], r.dtype)
         t, L0 = self.fine_r, self.levels[0]
@@ -413,4 +417,4 @@ class CellMultigrid:
         o.prolong_particles(self.cell, self.bc, L0, z)
         o.particle_residual(self.matrix, r, z, t)
         o.particle_correct(self.matrix, self.bc, t, z, OMEGA)
-        return None
+        return None if dot is None else False

@@ -83,8 +83,9 @@ def viscosity_gravity(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re_l
         rx = pos[0, j] - xi
         ry = pos[1, j] - yi
         rz = pos[2, j] - zi
-        w = weight(math.sqrt(rx * rx + ry * ry + rz * rz), re_lap)
-        if w > 0.0:
+        r2 = rx * rx + ry * ry + rz * rz
+        w = weight(math.sqrt(r2), re_lap)
+        if w > 0.0 and r2 > 0.0:  # a coincident pair is skipped (docs/method.md §4, "Coincident particles")
             lx += (vel[0, j] - ui) * w
             ly += (vel[1, j] - vi) * w
             lz += (vel[2, j] - wi) * w
@@ -184,6 +185,8 @@ def number_density_and_asymmetry(i, pos, ptype, nbr, nbr_base, nbr_count, stride
         w = weight(r, re)
         if w > 0.0:
             n += w
+            if r == 0.0:  # a coincident pair counts in n but has no direction
+                continue
             fx += rx / r * w
             fy += ry / r * w
             fz += rz / r * w
@@ -267,7 +270,7 @@ def corrective_matrix(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re, n0, d
         rz = pos[2, j] - zi
         r2 = rx * rx + ry * ry + rz * rz
         w = weight(math.sqrt(r2), re)
-        if w > 0.0:
+        if w > 0.0 and r2 > 0.0:
             f = w / r2
             bxx += f * rx * rx
             bxy += f * rx * ry
@@ -331,7 +334,7 @@ def corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, r
         rz = pos[2, j] - zi
         r2 = rx * rx + ry * ry + rz * rz
         w = weight(math.sqrt(r2), re)
-        if w > 0.0:
+        if w > 0.0 and r2 > 0.0:
             du = vel[0, j] - ui
             dv = vel[1, j] - vi
             dw = vel[2, j] - wi
@@ -435,6 +438,8 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
         ry = pos[1, j] - yi
         rz = pos[2, j] - zi
         r2 = rx * rx + ry * ry + rz * rz
+        if r2 == 0.0:  # a coincident pair is left out of the row
+            continue
         r = math.sqrt(r2)
         w = weight(r, re)
         if w > 0.0:
@@ -572,7 +577,7 @@ def pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride,
                 rz = pos[2, j] - zi
                 r2 = rx * rx + ry * ry + rz * rz
                 w = weight(math.sqrt(r2), re)
-                if w > 0.0:
+                if w > 0.0 and r2 > 0.0:
                     f = (pressure[j] - pi) / r2 * w
                     sx += f * rx
                     sy += f * ry
@@ -600,7 +605,7 @@ def pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride,
         rz = pos[2, j] - zi
         r2 = rx * rx + ry * ry + rz * rz
         w = weight(math.sqrt(r2), re)
-        if w > 0.0:
+        if w > 0.0 and r2 > 0.0:
             pj = (p_own if form == 0 else -pi) if t == DUMMY else pressure[j]
             f = (pj + pi) / r2 * w
             gx += f * rx

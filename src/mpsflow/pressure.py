@@ -13,6 +13,10 @@ here; each backend supplies four fused loops (``kernels``):
 M is the diagonal of A (Jacobi, ``pre`` = True) or the identity (plain CG). The general
 :func:`solve_pcg_preconditioned` (multigrid M) uses the same loops with ``pre`` = False, plus
 ``dot(a, b)`` and ``direction_z(p, z, beta)`` (p = z + beta p).
+
+This host-driven form is the CPU's. The CUDA backend runs the same algorithm with its scalars
+kept on the device (:class:`mpsflow.backend_cuda.DevicePcg`), so that the GPU does not wait for
+the host inside the loop.
 """
 
 from __future__ import annotations

@@ -342,8 +342,11 @@ class Simulation:
         return float(np.sqrt((p.vel[:, fl] ** 2).sum(axis=0)).max()) if fl.any() else 0.0
 
     def _timed(self, name, fn, *args):
+        """Run a stage and add its wall time, the device synchronised at its end (CUDA launches
+        are asynchronous: unsynchronised, a stage's work would be charged to the next one that waits)."""
         t0 = time.perf_counter()
         fn(*args)
+        self.backend.synchronize()
         self.stage_seconds[name] += time.perf_counter() - t0
 
     def fetch(self) -> ParticleSet:

@@ -5,6 +5,7 @@ Run with NUMBA_ENABLE_CUDASIM=1 (no GPU needed) or on a real GPU.
 """
 
 import json
+import os
 import sys
 
 import numpy as np
@@ -13,6 +14,7 @@ from numba import cuda
 from mpsflow import backend_cuda
 from mpsflow.backend_cuda import TPB, block_max_shared, block_sum_shared
 from mpsflow.config import validate
+from mpsflow.particles import FLUID
 from mpsflow.run import make_simulation
 
 
@@ -89,6 +91,18 @@ def _tiny_raw(dim: int):
     }
 
 
+#: What ``all`` prints, one JSON line each (benchmarks/gpu_check.sh keeps every one): a name, and
+#: for a comparison (dim, precision, solver) run MPSFLOW_PARITY_STEPS steps (3) on both devices.
+#: The mirror in 2D only: the 3D tiny block still has every pressure clipped to 0 at step 3.
+ALL = [("reductions", ()), ("probes", ()), ("coincident", ()), ("transfers", ())] + [
+    (f"{dim}d_{precision}_jacobi_cg", (dim, precision)) for precision in ("float64", "float32") for dim in (2, 3)] + [
+    (f"{dim}d_{solver}", (dim, "float64", solver)) for dim in (2, 3) for solver in ("mg_cg", "mg_cg:v_cycle")] + [
+    (f"{dim}d_{solver}", (dim, "float64", solver)) for dim, solver in (
+        (2, "mg_cg+mirror"), (2, "mg_cg+moving+diff+ds"), (3, "mg_cg+cdiv+mem"), (3, "mg_cg+kg+shift"),
+        (2, "mg_cg+kg"), (2, "mg_cg+cwall"), (3, "mg_cg+call"), (3, "mg_cg+wn"), (2, "mg_cg+moving+bulk+proj"),
+        (2, "mg_cg+bulk+proj+kg"), (2, "mg_cg+moving+dry"))]
+
+
 def main():
     if sys.argv[1] == "reductions":
         print(json.dumps(check_block_reductions()))
@@ -96,26 +110,16 @@ def main():
     if sys.argv[1] in ("probes", "probe_sums"):  # probe_sums: the random particles only
         print(json.dumps(check_probes(sys.argv[1] == "probes")))
         return
+    if sys.argv[1] in ("coincident", "transfers"):
+        print(json.dumps(check_coincident() if sys.argv[1] == "coincident" else check_transfers()))
+        return
     if sys.argv[1] == "all":  # every check in one process (one JIT compilation): for real GPUs
-        print(json.dumps(check_block_reductions()))
-        print(json.dumps(check_probes()))
-        for dim, steps, precision in ((2, 3, "float64"), (3, 3, "float64"), (2, 3, "float32"), (3, 3, "float32")):
-            print(json.dumps(compare(dim, steps, precision)), flush=True)
-        for dim in (2, 3):
-            print(json.dumps(compare(dim, 3, "float64", "mg_cg")), flush=True)
-            print(json.dumps(compare(dim, 3, "float64", "mg_cg:v_cycle")), flush=True)
-        # the mirror in 2D only: the 3D tiny block still has every pressure clipped to 0 at step 3
-        print(json.dumps(compare(2, 3, "float64", "mg_cg+mirror")), flush=True)
-        print(json.dumps(compare(2, 3, "float64", "mg_cg+moving+diff+ds")), flush=True)
-        print(json.dumps(compare(3, 3, "float64", "mg_cg+cdiv+mem")), flush=True)
-        print(json.dumps(compare(3, 3, "float64", "mg_cg+kg+shift")), flush=True)
-        print(json.dumps(compare(2, 3, "float64", "mg_cg+kg")), flush=True)
-        print(json.dumps(compare(2, 3, "float64", "mg_cg+cwall")), flush=True)
-        print(json.dumps(compare(3, 3, "float64", "mg_cg+call")), flush=True)
-        print(json.dumps(compare(3, 3, "float64", "mg_cg+wn")), flush=True)
-        print(json.dumps(compare(2, 3, "float64", "mg_cg+moving+bulk+proj")), flush=True)
-        print(json.dumps(compare(2, 3, "float64", "mg_cg+bulk+proj+kg")), flush=True)
-        print(json.dumps(compare(2, 3, "float64", "mg_cg+moving+dry")), flush=True)
+        steps = int(os.environ.get("MPSFLOW_PARITY_STEPS", "3"))
+        for name, args in ALL:
+            d = {"reductions": check_block_reductions, "probes": check_probes, "coincident": check_coincident,
+                 "transfers": check_transfers}[name]() if name in ("reductions", "probes", "coincident", "transfers") \
+                else compare(args[0], steps, *args[1:])
+            print(json.dumps({"line": name} | d), flush=True)
         return
     dim, steps = int(sys.argv[1]), int(sys.argv[2])
     precision = sys.argv[3] if len(sys.argv) > 3 else "float64"
@@ -187,12 +191,103 @@ def _reduce_kernel(x, out):
 
 
 def check_block_reductions():
-    """The shared-memory block reductions used on real GPUs, run here in the simulator."""
+    """The shared-memory block reductions used on real GPUs, run here in the simulator; a NaN in
+    the middle of a block (and one at its first thread) must come out of the maximum as +inf."""
     x = np.random.default_rng(0).uniform(0, 1, 3 * TPB - 5)
     out = cuda.to_device(np.zeros(2))
     _reduce_kernel[3, TPB](cuda.to_device(x), out)
     s, m = out.copy_to_host()
-    return {"sum_error": abs(s - x.sum()), "max_error": abs(m - x.max()), "threads_per_block": TPB, "blocks": 3}
+    nan_max = []
+    for at in (TPB + TPB // 2 + 1, TPB):
+        y = x.copy()
+        y[at] = np.nan
+        out = cuda.to_device(np.zeros(2))
+        _reduce_kernel[3, TPB](cuda.to_device(y), out)
+        nan_max.append(float(out.copy_to_host()[1]))
+    return {"sum_error": abs(s - x.sum()), "max_error": abs(m - x.max()), "nan_max": nan_max,
+            "threads_per_block": TPB, "blocks": 3}
+
+
+def check_coincident(dim=2, steps=1):
+    """Two fluid particles at one position (the second moved onto the first, inside the water):
+    the same finite answer on both devices (docs/method.md §4, "Coincident particles")."""
+    from mpsflow.backends import make_backend
+    from mpsflow.run import build_particles
+    from mpsflow.timestep import Simulation
+
+    case = tiny_case(dim, "mg_cg")
+    res = {}
+    for device in ("cpu", "cuda"):
+        particles, domain = build_particles(case)
+        fl = np.flatnonzero(particles.ptype == FLUID)
+        centre = particles.pos[:, fl].mean(axis=1)
+        a = fl[np.argsort(((particles.pos[:, fl] - centre[:, None]) ** 2).sum(axis=0))[:2]]
+        particles.pos[:, a[1]] = particles.pos[:, a[0]]
+        sim = Simulation(case, particles, domain, backend=make_backend(device, "float64"))
+        sim.initialise_pressure()
+        for _ in range(steps):
+            sim.step()
+        p = sim.fetch()
+        o = np.argsort(p.id)
+        res[device] = (p.pos[:, o], p.vel[:, o], p.pressure[o])
+    (pc, vc, prc), (pg, vg, prg) = res["cpu"], res["cuda"]
+    return {"check": "coincident", "finite_cpu": bool(np.isfinite(pc).all() and np.isfinite(vc).all() and np.isfinite(prc).all()),
+            "finite_cuda": bool(np.isfinite(pg).all() and np.isfinite(vg).all() and np.isfinite(prg).all()),
+            "max_abs_pos": float(np.abs(pc - pg).max()), "max_abs_vel": float(np.abs(vc - vg).max()),
+            "max_abs_p": float(np.abs(prc - prg).max()), "p_scale": float(np.abs(prc).max())}
+
+
+def check_transfers(steps=2):
+    """Host-device copies of a CUDA step of the tiny 2D case (each solver), counted by wrapping the
+    device arrays' copies and ``cuda.to_device``: per step, and within the PPE solve per PCG
+    iteration (device to host: the reads that make the host wait)."""
+    import numba.cuda as nc
+
+    from mpsflow.timestep import Simulation
+
+    counts = {"to_host": 0, "to_device": 0}
+    arr = type(cuda.device_array(1))
+    originals = arr.copy_to_host, arr.copy_to_device, nc.to_device
+
+    def to_host(self, *a, **k):
+        counts["to_host"] += 1
+        return originals[0](self, *a, **k)
+
+    def copy_to_device(self, *a, **k):
+        counts["to_device"] += 1
+        return originals[1](self, *a, **k)
+
+    def to_device(*a, **k):
+        counts["to_device"] += 1
+        return originals[2](*a, **k)
+
+    out = {"check": "transfers"}
+    arr.copy_to_host, arr.copy_to_device, nc.to_device = to_host, copy_to_device, to_device
+    try:
+        for solver in ("mg_cg", "jacobi_cg"):
+            sim = make_simulation(tiny_case(2, solver), device="cuda")
+            solve, inside = sim.backend.solve_pressure, {"to_host": 0, "to_device": 0}
+
+            def counted_solve(s, solve=solve, inside=inside):
+                before = dict(counts)
+                r = solve(s)
+                for key in inside:
+                    inside[key] += counts[key] - before[key]
+                return r
+
+            sim.backend.solve_pressure = counted_solve
+            before, its = dict(counts), 0
+            for _ in range(steps):
+                its += sim.step().ppe_iterations
+            out[solver] = {"steps": steps, "pcg_iterations": its,
+                           "to_host_per_step": (counts["to_host"] - before["to_host"]) / steps,
+                           "to_device_per_step": (counts["to_device"] - before["to_device"]) / steps,
+                           "solve_to_host_per_step": inside["to_host"] / steps,
+                           "solve_to_device_per_step": inside["to_device"] / steps,
+                           "solve_to_host_per_iteration": inside["to_host"] / max(its, 1)}
+    finally:
+        arr.copy_to_host, arr.copy_to_device, nc.to_device = originals
+    return out
 
 
 def check_probes(cases=True):
