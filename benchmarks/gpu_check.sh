@@ -15,6 +15,7 @@ set -u
 cd "$(dirname "$0")/.."
 OUT="${OUT:-gpu_check_out}"
 mkdir -p "$OUT"
+rm -f "$OUT"/parity.out "$OUT"/parity.log "$OUT"/bench.txt "$OUT"/env.txt
 export PYTHONPATH="$PWD/src${PYTHONPATH:+:$PYTHONPATH}"
 export PYTHONUNBUFFERED=1
 export NUMBA_CUDA_LOW_OCCUPANCY_WARNINGS=0  # fires for every small launch; the log stays readable
@@ -31,11 +32,11 @@ total=0; for l in "${LIMITS[@]}"; do total=$((total + l)); done
 echo "== gpu_check: steps' limits ${LIMITS[*]} s, total $total s" | tee "$OUT/steps.txt"
 started=$(date +%s)
 
-step() {  # step NAME LIMIT COMMAND...: run it under its limit, log rc and time
-  local name=$1 limit=$2 t0 rc
-  shift 2
+step() {  # step NAME LIMIT STDOUT STDERR COMMAND...: run it under its limit (its output appended
+  local name=$1 limit=$2 so=$3 se=$4 t0 rc  # to the two files), then log its rc and time
+  shift 4
   t0=$(date +%s)
-  timeout "$limit" "$@"
+  timeout "$limit" "$@" >> "$so" 2>> "$se"
   rc=$?
   echo "== $name: rc $rc, $(( $(date +%s) - t0 )) s (limit $limit s)" | tee -a "$OUT/steps.txt"
 }
@@ -43,24 +44,25 @@ step() {  # step NAME LIMIT COMMAND...: run it under its limit, log rc and time
 if [ "$DRY" = "1" ]; then
   printf 'name, memory.total [MiB], driver_version\nCUDA simulator, 0 MiB, none\n' > "$OUT/env.txt"
 else
-  step nvidia-smi "${LIMITS[0]}" nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > "$OUT/env.txt" 2>&1
+  step nvidia-smi "${LIMITS[0]}" "$OUT/env.txt" "$OUT/env.txt" nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv
   python3 -c "import sys, numba, numpy; print(sys.version); print('numba', numba.__version__, 'numpy', numpy.__version__)" \
     >> "$OUT/env.txt" 2>&1
 fi
 
 # stdout holds the JSON lines (kept: every line starting with '{'); warnings and tracebacks go to the log
-step parity "${LIMITS[1]}" python3 tests/helpers/cuda_parity.py all > "$OUT/parity.out" 2> "$OUT/parity.log"
+step parity "${LIMITS[1]}" "$OUT/parity.out" "$OUT/parity.log" python3 tests/helpers/cuda_parity.py all
 grep '^{' "$OUT/parity.out" > "$OUT/parity.jsonl"
 
 if [ "$DRY" != "1" ]; then
-  step "bench cuda float64, $CASE, $STEPS steps" "${LIMITS[2]}" python3 -m mpsflow.bench "$CASE" --steps "$STEPS" \
-    --warmup 5 --devices cuda --json "$OUT/bench_cuda.json" > "$OUT/bench.txt" 2>&1
-  step "bench cuda, Jacobi-PCG" "${LIMITS[3]}" python3 -m mpsflow.bench "$CASE" --steps 30 --warmup 3 \
-    --set method.solver=jacobi_cg --devices cuda --json "$OUT/bench_cuda_jacobi.json" >> "$OUT/bench.txt" 2>&1
-  step "bench cuda float32" "${LIMITS[4]}" python3 -m mpsflow.bench "$CASE" --steps "$STEPS" --warmup 5 \
-    --devices cuda --precision float32 --json "$OUT/bench_cuda_f32.json" >> "$OUT/bench.txt" 2>&1
-  step "bench cpu, all cores" "${LIMITS[5]}" python3 -m mpsflow.bench "$CASE" --steps 3 --warmup 1 \
-    --devices cpu --json "$OUT/bench_cpu.json" >> "$OUT/bench.txt" 2>&1
+  B="$OUT/bench.txt"
+  step "bench cuda float64, $CASE, $STEPS steps" "${LIMITS[2]}" "$B" "$B" python3 -m mpsflow.bench "$CASE" \
+    --steps "$STEPS" --warmup 5 --devices cuda --json "$OUT/bench_cuda.json"
+  step "bench cuda, Jacobi-PCG" "${LIMITS[3]}" "$B" "$B" python3 -m mpsflow.bench "$CASE" --steps 30 --warmup 3 \
+    --set method.solver=jacobi_cg --devices cuda --json "$OUT/bench_cuda_jacobi.json"
+  step "bench cuda float32" "${LIMITS[4]}" "$B" "$B" python3 -m mpsflow.bench "$CASE" --steps "$STEPS" --warmup 5 \
+    --devices cuda --precision float32 --json "$OUT/bench_cuda_f32.json"
+  step "bench cpu, all cores" "${LIMITS[5]}" "$B" "$B" python3 -m mpsflow.bench "$CASE" --steps 3 --warmup 1 \
+    --devices cpu --json "$OUT/bench_cpu.json"
 fi
 python3 benchmarks/gpu_check_summary.py "$OUT" | tee "$OUT/summary.txt"
 rc=${PIPESTATUS[0]}
