@@ -6,7 +6,7 @@
 Builds the particles of ``cases/bend/h058.toml`` ([bend], boxes) and of ``cases/meshes/bend_h058.toml``
 (the same tank as one mesh, ``bend_tank.stl``), interleaved, ``--repeat`` times each in this
 process (mesh loading included: the case is loaded each time), and reports the wall times
-(median), the particle counts and the numba threads. Issue 17's target: under 60 s on 2 cores.
+(median), the particle counts and the numba threads. The target: under 60 s on 2 cores.
 """
 
 from __future__ import annotations

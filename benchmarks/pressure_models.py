@@ -7,7 +7,7 @@
 
 Each repeat runs every variant once, in turn, each in a fresh process (same machine load for
 all); reported: µs per particle-step and PPE iterations per step of every run, their medians and
-each variant's ratio to the paper's median. Issue 18's target: the default scheme ≤ 1.3× the
+each variant's ratio to the paper's median. The cost target: the default scheme ≤ 1.3× the
 paper's on cases/dambreak_3d.toml with 2 threads.
 """
 

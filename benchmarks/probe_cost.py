@@ -1,4 +1,4 @@
-"""Cost of sampling the probes every step (issue 18 item 1): one probe row against one step.
+"""Cost of sampling the probes every step: one probe row against one step.
 
     python benchmarks/probe_cost.py [--case cases/bend/h058.toml] [--spacing 0.0387] [--warmup 5]
                                     [--steps 30] [--json benchmarks/results/probe_cost.json]

@@ -132,7 +132,7 @@ def test_water_runs_down_the_channel_and_a_resume_keeps_every_output(cases_dir, 
     lost = start), the front runs down the first reach (past x = 4 m: the gauge there and a
     channel-floor pressure probe at x = 3 m see water), and a run interrupted at 0.75 s, between
     the profile times, and resumed writes the same profiles, probes and frames as the straight
-    run (issue 16, items 2 and 8)."""
+    run."""
     from mpsflow.output import read_vtu
 
     case = str(cases_dir / "bend" / "h058.toml")
@@ -171,7 +171,7 @@ def _bend(cases_dir, *sets, spacing=0.122):
 
 def test_right_turn_is_the_left_turn_mirrored(cases_dir):
     """turn = 'right': the same particles as 'left', mirrored about the reservoir's centreline,
-    and every wall probe (A, B, C) on a wall particle's face (issue 16 item 8)."""
+    and every wall probe (A, B, C) on a wall particle's face."""
     from mpsflow.particles import WALL
 
     sets = {}
@@ -194,7 +194,7 @@ def test_right_turn_is_the_left_turn_mirrored(cases_dir):
 
 def test_open_outlet_has_no_end_wall_and_no_probes_on_it(cases_dir):
     """outlet = 'open': the second reach runs on with no end wall (no wall or dummy particle across
-    its end) and without the C probes, which would sit on that wall (issue 16 item 8)."""
+    its end) and without the C probes, which would sit on that wall."""
     from mpsflow.particles import FLUID
 
     for outlet in ("wall", "open"):
@@ -215,7 +215,7 @@ def test_open_outlet_has_no_end_wall_and_no_probes_on_it(cases_dir):
 
 @pytest.mark.parametrize("sets", [(), ('bend.outlet="open"',), ('bend.turn="right"', 'bend.outlet="open"', 'level_gauge=[]')])
 def test_bend_surface_for_paraview_lies_on_its_walls(cases_dir, sets):
-    """The bend's solids surface (RUN/geometry/solids.vtu; issue 17 item 4): the union of its open
+    """The bend's solids surface (RUN/geometry/solids.vtu): the union of its open
     boxes without lids. Every wall particle lies within a lattice cell's diagonal (sqrt(3) l0: a
     wall particle is a point beside an open one) of it, and every point of it within that of a wall
     particle; no face looks up; with an open outlet no face closes the end. (A surface with its

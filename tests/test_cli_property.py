@@ -1,4 +1,4 @@
-"""Whatever a user types: no traceback, exit 0/2/3/4, and nothing written on exit 2 (issue 16.3).
+"""Whatever a user types: no traceback, exit 0/2/3/4, and nothing written on exit 2.
 
 Hypothesis draws `mpsflow run` flag combinations and small mutations of a small case file; each
 example runs in-process (an exception escaping ``main`` is a traceback) on the 2D still tank of
@@ -115,7 +115,7 @@ def _listing(folder):
     ["--device", "cuda"], ["--device", "auto", "--precision", "float32"], ["--end-time", "inf"],
 ])
 def test_named_user_errors_are_one_line_exit_2(tmp_path, capsys, argv):
-    """The inputs the review tried (issue 16.3), each named: one line, exit 2, nothing written."""
+    """The inputs the review tried, each named: one line, exit 2, nothing written."""
     case = tmp_path / "case.toml"
     case.write_text(CASE)
     out = tmp_path / "out"

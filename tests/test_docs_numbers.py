@@ -1,6 +1,6 @@
-"""The README's and docs/performance.md's numbers are the report's and the benchmarks' (issue 16
-items 10 and 11): their generated blocks equal what tools/docs_numbers.py writes from the
-committed docs/validation/report.json and benchmarks/results/*.json."""
+"""The README's, docs/notes/status.md's and docs/performance.md's numbers are the report's and the
+benchmarks': their generated blocks equal what tools/docs_numbers.py writes from the committed
+docs/validation/report.json and benchmarks/results/*.json."""
 
 import subprocess
 import sys
@@ -20,8 +20,8 @@ def test_a_typed_number_is_caught(tmp_path, monkeypatch):
         import docs_numbers
     finally:
         sys.path.pop(0)
-    readme = tmp_path / "README.md"
-    text = (ROOT / "README.md").read_text()
+    readme = tmp_path / "status.md"
+    text = (ROOT / "docs" / "notes" / "status.md").read_text()
     body = docs_numbers.readme_status()
     assert body and body in text
     first_number = next(tok for tok in body.split() if tok[:1].isdigit())

@@ -278,7 +278,7 @@ def _gate_as_mesh(tmp_path, motion=LIFT, box=((0.3, 0.0), (0.36, 0.36))):
 
 
 def test_a_gate_given_as_a_moving_mesh_is_the_moving_obstacle(tmp_path):
-    """A [[solid]] mesh with a motion of its own (issue 17: mesh solids move): a box mesh whose
+    """A [[solid]] mesh with a motion of its own (mesh solids move): a box mesh whose
     faces lie halfway between lattice points, lifted like GATE_CASE's obstacle, gives the obstacle's
     particles (its own layers inside, the floor under it complete) and, over 60 steps of the
     lift, bitwise the same run."""

@@ -1,4 +1,4 @@
-"""Options that had no test (issue 16 item 8): bench on the CPU, solver = 'cg', plot --figdir,
+"""Options that had no test: bench on the CPU, solver = 'cg', plot --figdir,
 and the setup of validate --full (its cases at its spacings, without the hour of runs)."""
 
 import json

@@ -1,4 +1,4 @@
-"""--overwrite replaces only a folder that mpsflow wrote; never a user's files (issue 16, item 1)."""
+"""--overwrite replaces only a folder that mpsflow wrote; never a user's files."""
 
 import json
 from pathlib import Path

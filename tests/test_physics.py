@@ -114,7 +114,7 @@ def test_dambreak_2d_front_advances_and_keeps_its_water(dambreak_2d_front):
 
 def test_dambreak_2d_front_on_martin_moyce_clock(dambreak_2d_front):
     """The 2D front (a/30) against Martin & Moyce on their own clock (docs/method.md eq. 25: shifted
-    so that it passes Z = 1.44 at T = 1.19), T <= 3, with the report's tolerance (issue 19: 5 %)."""
+    so that it passes Z = 1.44 at T = 1.19), T <= 3, with the report's tolerance (5 %)."""
     from mpsflow.validation import martin_moyce_shift
     from mpsflow.validation.checks.dambreak_2d import MM_CLOCK_TOLERANCE
 
@@ -154,7 +154,7 @@ def test_run_is_deterministic(cases_dir):
 
 
 def test_the_corrected_divergence_keeps_the_collapse_push(cases_dir):
-    """Issue 19 item 6: with method.divergence = 'corrected' (docs/method.md eqs. 26, 27) and γ = 0
+    """With method.divergence = 'corrected' (docs/method.md eqs. 26, 27) and γ = 0
     the column's mean horizontal acceleration at 8 ms is within 2 % of the exact t = 0+ value at
     a/30 (the paper's scheme: 5 % low). a/60 is in the validation report (collapse_onset)."""
     case = load_case(cases_dir / "dambreak_2d.toml", spacing=0.15 / 30,
@@ -193,7 +193,7 @@ PUSH_CURE = ['method.divergence="corrected_all"', 'method.source="mixed_bulk"']
 
 def test_the_push_cure_with_the_bulk_source_keeps_the_push_and_the_still_tank(cases_dir):
     """method.divergence = 'corrected_all' with method.source = 'mixed_bulk' (eqs. 44, 45): the push
-    at 8 ms within 2 % at a/30 (issue 19; measured +0.4 %, the paper's −5.3 %), and the shipped
+    at 8 ms within 2 % at a/30 (measured +0.4 %, the paper's −5.3 %), and the shipped
     still tank (close-packed) within 3 % of hydrostatic with every particle within 0.5 l0 (measured
     2.0 %, 0.41 l0; docs/pressure/remedies.md, variant call+mb)."""
     rel, r = _push(cases_dir, 30, PUSH_CURE)
@@ -252,7 +252,7 @@ def test_the_bulk_surface_source_keeps_a_3d_still_tank_still(cases_dir):
 
 
 def test_the_push_within_two_percent_at_a30_and_a60(cases_dir):
-    """Issue 19's push target: the push at 8 ms within 2 % at a/30 and a/60, with
+    """The push target: the push at 8 ms within 2 % at a/30 and a/60, with
     method.divergence = 'wall_normal_corrected' (eq. 49: (44) at the fluid, a wall's relative
     velocity along its normal) and method.source = 'mixed_bulk_surface' (eq. 50): measured +1.4 %
     and +0.8 %, as with 'mixed_bulk' (eq. 45) (corrected_all + mixed_bulk: +0.4 % and -2.5 %;
@@ -275,7 +275,7 @@ def test_the_quiet_bundle_meets_the_push_with_the_wall_normal_divergence(cases_d
     """The small compressibility with its bulk viscosity and γ = 0.003 (docs/method.md eqs. 51, 52;
     the quietest bundle of docs/pressure/remedies.md) leaves the push at 8 ms short at a/60
     (measured −5.1 %); with method.divergence = 'wall_normal_corrected' (eq. 49) it is within
-    issue 19's 2 % at a/30 and a/60 (measured +0.0 % and +0.6 %), with the shipped still tank
+    the 2 % target at a/30 and a/60 (measured +0.0 % and +0.6 %), with the shipped still tank
     within 3 % of hydrostatic and 0.5 l0 (measured 1.13 %, 0.39 l0). Either half of (49) does it
     here: with (49)'s fluid rows reduced to (48) +0.3 / +1.0 %, with (44) at the fluid and (16) at
     the walls, no normals, −0.5 / −0.8 %; with neither, the paper's divergence, the test fails."""

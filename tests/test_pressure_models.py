@@ -194,7 +194,7 @@ def test_scheme_sets_the_models_and_a_given_key_wins():
 def test_the_schemes_keep_the_still_tank_hydrostatic(scheme):
     """method.scheme = 'shifted' and 'filtered', method.sound_speed = 20 m/s, alone and with
     method.bulk_viscosity = 1 m²/s, on the shipped 2D still tank for 0.3 s: the mean pressure error
-    of the particles deeper than 3 l0 within 1 % of ρ g (H - z) (issue 18: no loss on
+    of the particles deeper than 3 l0 within 1 % of ρ g (H - z) (no loss on
     hydrostatics), and no particle moves more than 0.5 l0 (a particle at rest does not shift,
     eq. 37; a steady pressure reaches (41)'s P_i term whole; where P does not change, the terms of
     eqs. 51 and 52 vanish)."""

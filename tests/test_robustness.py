@@ -156,7 +156,7 @@ def test_unstable_speed_message_names_the_remedies(cases_dir):
 
 def test_cg_breakdown_returns_unconverged_and_stops_the_run(cases_dir):
     """CG on an indefinite matrix stops early (p.Ap <= 0) with a finite residual above the
-    tolerance, below the iteration cap: the run must stop as a non-converged PPE (issue 16.4)."""
+    tolerance, below the iteration cap: the run must stop as a non-converged PPE."""
     from mpsflow import backend_cpu as k
     from mpsflow.config import load_case
     from mpsflow.pressure import solve_pcg
@@ -176,7 +176,7 @@ def test_cg_breakdown_returns_unconverged_and_stops_the_run(cases_dir):
 
 
 def test_output_zero_carries_the_initial_pressure(cases_dir, tmp_path):
-    """Frame 0 and probe row 0 hold the pressure of the t = 0 PPE, not P = 0 (issue 16.5): in the
+    """Frame 0 and probe row 0 hold the pressure of the t = 0 PPE, not P = 0: in the
     still tank, rho g H at the bottom probe within 5 %."""
     out = tmp_path / "t0"
     assert main(["run", str(cases_dir / "hydrostatic_2d.toml"), "--out", str(out), "--steps", "1",
@@ -198,7 +198,7 @@ def test_output_zero_carries_the_initial_pressure(cases_dir, tmp_path):
 
 def test_resume_is_bitwise_without_a_checkpoint_at_that_step_in_the_straight_run(cases_dir, tmp_path):
     """dambreak_2d 40 steps straight against 20 + --resume to 40 (the straight run wrote no
-    checkpoint at step 20; issue 16.2): the resumed run rebuilds the same neighbour list at the
+    checkpoint at step 20): the resumed run rebuilds the same neighbour list at the
     same positions (checkpoint.py), so it is bitwise equal on the CPU with the same threads."""
     case = str(cases_dir / "dambreak_2d.toml")
     common = ["--no-progress", "--threads", "1", "--set", "time.output_interval=0.002"]

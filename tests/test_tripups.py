@@ -1,4 +1,4 @@
-"""Small trip-ups a user hit (issue 16.12): each behaves as the documentation says."""
+"""Small trip-ups a user hit: each behaves as the documentation says."""
 
 import os
 import subprocess
@@ -60,7 +60,7 @@ def test_suite_passes_outside_the_repository_root(tmp_path):
 
 
 def test_a_run_shares_the_cores_with_other_stepping_runs(tmp_path, monkeypatch):
-    """Two runs at once (issue 16 item 13): a stepping run takes cores ÷ (stepping runs) threads,
+    """Two runs at once: a stepping run takes cores ÷ (stepping runs) threads,
     counting other processes whose heartbeat in the registry is fresh; a stale heartbeat or a
     dead process does not count (and a dead one's file is removed); a user's --threads is kept.
     The speed is measured in benchmarks/concurrent_runs.py."""

@@ -40,7 +40,7 @@ def test_self_convergence_recovers_a_known_order():
 
 
 def test_self_convergence_fails_a_diverging_or_unresolved_sequence():
-    """The rule of the convergence check (issue 16 item 7): differences that grow (p < 0) fail;
+    """The rule of the convergence check: differences that grow (p < 0) fail;
     differences that fall but are below what a run can resolve fail too (spacings too close)."""
     T = np.linspace(0, 3, 200)
     grow = [(T, 1 + T + 3.0 * h ** -0.5 * 1e-3 * np.sin(T)) for h in (0.04, 0.02, 0.01)]

@@ -25,7 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = {"paper": [], "corrected": ['method.divergence="corrected"'],
             "wall_normal": ['method.divergence="wall_normal"']}
-ISSUE_SPACINGS = (0.058, 0.0387, 0.029, 0.023)  # the spacings issue 19 item 4 names [m]
+ISSUE_SPACINGS = (0.058, 0.0387, 0.029, 0.023)  # the spacings of the convergence study [m]
 
 
 def first_time(rows, column, above):
@@ -117,11 +117,11 @@ def figure(results, path: Path) -> None:
     fig.savefig(path, dpi=80)
 
 
-CONVERGED_S = 0.1  # issue 19 item 4: the arrival at the bend wall changes by at most this between the two finest
+CONVERGED_S = 0.1  # the convergence target: the arrival at the bend wall changes by at most this between the two finest
 
 
 def convergence_lines(results) -> list[str]:
-    """Each variant's arrivals from spacing to spacing, and issue 19's verdict on its two finest."""
+    """Each variant's arrivals from spacing to spacing, and the convergence target's verdict on its two finest."""
     out = []
     for variant in dict.fromkeys(r["variant"] for r in results):
         rows = sorted((r for r in results if r["variant"] == variant), key=lambda r: -r["l0"])
@@ -137,7 +137,7 @@ def convergence_lines(results) -> list[str]:
         if len(a1) >= 2:
             (l0a, ta), (l0b, tb) = a1[-2], a1[-1]
             verdict = "converged" if abs(tb - ta) <= CONVERGED_S else "not converged"
-            out.append(f"- Issue 19's target for {name} (the arrival at the bend wall changes by ≤ {CONVERGED_S:g} s "
+            out.append(f"- The convergence target for {name} (the arrival at the bend wall changes by ≤ {CONVERGED_S:g} s "
                        f"between the two finest spacings run): {abs(tb - ta):.3f} s between {l0a * 100:g} and "
                        f"{l0b * 100:g} cm: **{verdict}**. At {l0b * 100:g} cm the front reaches the bend wall at "
                        f"{tb:.2f} s, {tb - 3.0:+.2f} s from the paper's reading of about 3 s.")
@@ -162,7 +162,7 @@ def markdown(doc) -> str:
     have = {round(r["l0"], 4) for r in doc["results"]}
     missing = [l0 for l0 in ISSUE_SPACINGS if round(l0, 4) not in have]
     if missing:
-        lines += [f"Not run yet: l0 = {', '.join(f'{l0 * 100:g} cm' for l0 in missing)} (issue 19 item 4 asks for "
+        lines += [f"Not run yet: l0 = {', '.join(f'{l0 * 100:g} cm' for l0 in missing)} (the convergence study asks for "
                   "them; `python tools/bend_convergence.py --spacings ...` continues from the runs above).", ""]
     return "\n".join(lines)
 

@@ -5,9 +5,10 @@
 
 A generated block sits between ``<!-- numbers:NAME -->`` and ``<!-- /numbers:NAME -->``:
 
-* README.md ``status``: every check of the committed validation report
+* docs/notes/status.md ``status``: every check of the committed validation report
   (``docs/validation/report.json``, from ``mpsflow validate --quick``), its verdict and its judged
   numbers with their tolerances; the speed from ``benchmarks/results/step_cost.json``;
+* README.md ``trust``: each check of that report with its verdict, in one table row;
 * README.md ``quickstart``: the main job's measured time (``benchmarks/results/quickstart.json``,
   from ``python benchmarks/quickstart_time.py``);
 * docs/performance.md ``current``: the benchmarks' current tables, each with its date, commit,
@@ -91,6 +92,20 @@ def readme_status() -> str:
             + f", {best['particles']['total']:,} particles (`{_rel(sc['case'])}`), "
             f"{_g(best['ppe_iterations_mean'])} PPE iterations per step. Tables, with the paper's timings beside "
             "ours: `docs/performance.md`."]
+    return "\n".join(out)
+
+
+def readme_trust() -> str:
+    """The README's short table: each check of the committed quick report and its verdict."""
+    rep = _load(REPORT)
+    out = [f"| check (`mpsflow validate --{rep['mode']}`, {rep['started'][:10]}, scheme `{rep.get('scheme') or 'paper'}`) | verdict |",
+           "|---|---|"]
+    for c in rep["checks"]:
+        judged = [m for m in c["metrics"] if m["passed"] is not None]
+        failed = sum(not m["passed"] for m in judged)
+        verdict = {True: "agrees", False: f"does not agree ({failed} of {len(judged)} measures off)",
+                   None: "reported"}[c["passed"]]
+        out.append(f"| {c['title']} | {verdict} |")
     return "\n".join(out)
 
 
@@ -257,7 +272,8 @@ def _geometry_and_files() -> list[str]:
 
 
 BLOCKS = {
-    ROOT / "README.md": {"status": readme_status, "quickstart": readme_quickstart},
+    ROOT / "README.md": {"trust": readme_trust, "quickstart": readme_quickstart},
+    ROOT / "docs" / "notes" / "status.md": {"status": readme_status},
     ROOT / "docs" / "performance.md": {"current": performance_current},
 }
 

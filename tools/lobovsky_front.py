@@ -259,7 +259,7 @@ def main(argv=None) -> int:
              "and lifted at the measured speed, against the measured front with no shift (t* = t √(g/H), "
              "t = 0 at the gate's first motion). Lag: the run's t* when its front first reaches x/H minus the "
              "measurement's (> 0: late). RMS: the relative error of x/H over the measured points from x/H = 0.1 "
-             f"(the `lobovsky` check's measure, issue 19's target ≤ 0.05), split at x/H = {SPLIT:g}. Variants "
+             f"(the `lobovsky` check's measure, the release target ≤ 0.05), split at x/H = {SPLIT:g}. Variants "
              "as in `docs/pressure/remedies.md` (`wn`: `method.divergence = \"wall_normal\"`, docs/method.md "
              "eq. 48); `@gatex<f>`: the gate lifted f times as fast, the step cut so that it moves at most 0.2 l0 a "
              "step (`--spacing`'s dt otherwise); `@gatethick<k>`: the gate k l0 thick (the case's 3 l0: a wall layer on each face, a dummy layer between); `@gatenone`: no gate, the column released at once at t = 0; `@dtx<f>`: "

@@ -1,9 +1,9 @@
 """The pressure models of docs/method.md §7, each alone and bundled, against the paper's scheme
-(issue 18): pressure noise (eq. 36), Lobovský's first-impact peaks and front, the still tank.
+(the noise study): pressure noise (eq. 36), Lobovský's first-impact peaks and front, the still tank.
 
     python tools/pressure_remedies.py [--jobs 2] [--only lobovsky,still] [--variants paper,hl] [--rerun]
 
-Tasks: lobovsky (H = 0.3 m, H/60: noise, peaks, front), push (issue 19's push at 8 ms), front_h300_15 / front_h300_30 /
+Tasks: lobovsky (H = 0.3 m, H/60: noise, peaks, front), push (the push target at 8 ms), front_h300_15 / front_h300_30 /
 front_h600_60 (the front at the lobovsky check's other spacings), noise_h300_30 / noise_h300_90
 (lobovsky's noise at H/30 and H/90), dambreak_3d, bend (A1, B1, C1 to 4 s), bend_8s (the same to 8 s: C1 wet), still,
 still_square, stability_a60 / stability_a90 (the 2D dam break to T = 8 with dt ∝ l0), ensemble-0.003 …
@@ -151,7 +151,7 @@ VARIANTS = {
     "paper-noclip": ["method.clip_negative_pressure=false"],
     "paper-nocollision": ["method.collision=false"],
 }
-WINDOW = 0.01  # [s] the noise measure's moving mean (issue 18: 10 ms at lab scale)
+WINDOW = 0.01  # [s] the noise measure's moving mean (10 ms at lab scale)
 LOBOVSKY_DIVISIONS = 60  # l0 = H/60, the quick report's spacing
 T_STAR_END = 7.0
 FRONT_T_STAR_END = 4.0  # the fronts' tasks: past the end wall at both depths (t* ≈ 2.4 at 0.3 m)
@@ -283,13 +283,13 @@ def _radius(variant: str, divisions: int = 30) -> dict:
     return out
 
 
-#: The still tank as shipped (close-packed, P = 0 beyond the surface) and as issue 18's stability
+#: The still tank as shipped (close-packed, P = 0 beyond the surface) and as the stability
 #: target asks: the square lattice with the paper's surface condition.
 STILL = {"still": [], "still_square": ['case.fluid_lattice="square"', 'method.free_surface="particles"']}
 
 
 DAMBREAK_3D_SPACING = 0.02  # [m]: coarse, a few minutes a run
-#: issue 18 judges the 3D end-wall probe after the first impact: from the wetting plus this many
+#: the noise target judges the 3D end-wall probe after the first impact: from the wetting plus this many
 #: t* = t √(g/H) (the lobovsky check's IMPACT_WINDOW), the impact itself left out.
 DAMBREAK_3D_IMPACT = 1.0
 
@@ -319,7 +319,7 @@ def _probe_series(case, names, t_end: float):
 def _dambreak_3d(variant: str) -> dict:
     """cases/dambreak_3d.toml at a coarse spacing to t = 1 s, the end-wall probe every step: its noise
     from the time it is wet (p̄ first above a tenth of its largest value), the impact included, and
-    after the first impact (from 1 t* later: issue 18's target), and its largest value."""
+    after the first impact (from 1 t* later: the noise target), and its largest value."""
     from mpsflow.config import load_case
     from mpsflow.signals import pressure_noise, wet_from
 
@@ -343,7 +343,7 @@ def _dambreak_3d(variant: str) -> dict:
 BEND_SPACING = 0.058  # the quick report's bend spacing (0.58 m deep)
 BEND_END = 4.0  # [s] the quick report's end time: past the bend wall's first wetting
 BEND_END_LONG = 8.0  # [s] task bend_8s: past C1's largest pressure (7.4 s, docs/bend/README.md), so C1 is wet too
-BEND_PROBES = ("A1", "B1", "C1")  # issue 18: the bend's A1/B1/C1 while wet
+BEND_PROBES = ("A1", "B1", "C1")  # the noise study: the bend's A1/B1/C1 while wet
 
 
 def _bend(variant: str, end: float = BEND_END, task: str = "bend") -> dict:
@@ -382,7 +382,7 @@ def _alternation(t, p, t0) -> dict:
 
 def _after_impact(t, p, t_arrival) -> dict:
     """The noise (36) from the end of the first impact (IMPACT_WINDOW t* after the arrival) on:
-    issue 18's measure "after the first impact", without the impact's own rise and fall."""
+    the noise study's measure "after the first impact", without the impact's own rise and fall."""
     from mpsflow.signals import pressure_noise
     from mpsflow.validation.checks.lobovsky import IMPACT_WINDOW
 
@@ -433,7 +433,7 @@ def _still(variant: str, task: str = "still") -> dict:
             "lost": r["lost"]}
 
 
-STABILITY_T_END = 8.0  # issue 18: the 2D dam break at a/60 and a/90 runs to T = 8 with dt ∝ l0
+STABILITY_T_END = 8.0  # the noise study: the 2D dam break at a/60 and a/90 runs to T = 8 with dt ∝ l0
 
 
 def _stability(variant: str, divisions: int) -> dict:
@@ -456,11 +456,11 @@ def _stability(variant: str, divisions: int) -> dict:
     return out
 
 
-PUSH_DIVISIONS = (30, 60)  # issue 19: the push within 2 % at a/30 and a/60
+PUSH_DIVISIONS = (30, 60)  # the release study: the push within 2 % at a/30 and a/60
 
 
 def _push(variant: str) -> dict:
-    """Issue 19's push: the 2D column's mean horizontal acceleration at 8 ms over its t = 0+
+    """The push: the 2D column's mean horizontal acceleration at 8 ms over its t = 0+
     potential-flow value, minus 1 (``validation.column_onset_run``), at a/30 and a/60."""
     from mpsflow.config import load_case
     from mpsflow.run import check_stability
@@ -538,7 +538,7 @@ def _ensembles(results: dict) -> dict:
 def write_doc(results: dict) -> None:
     DOC.mkdir(parents=True, exist_ok=True)
     (DOC / "remedies.json").write_text(json.dumps(results, indent=1) + "\n")
-    lines = ["# Pressure models against the paper's scheme (issue 18)", "",
+    lines = ["# Pressure models against the paper's scheme", "",
              "<!-- generated by tools/pressure_remedies.py from runs/pressure_remedies/; do not edit -->", "",
              "Made by `python tools/pressure_remedies.py` (the numbers: `docs/pressure/remedies.json`). The "
              "models are docs/method.md §7: `hs` the divergence (31), `ecs` the source (32), `hl` the "
@@ -593,7 +593,7 @@ def write_doc(results: dict) -> None:
         lines += [f"## 3D dam break (`cases/dambreak_3d.toml`) at l0 = {DAMBREAK_3D_SPACING:g} m, to t = 1 s: the "
                   "end-wall probe (0.02 m above the floor)", "",
                   f"dt = {_fmt(any_.get('dt'), '{:g}')} s. Noise from the time the probe is wet (the first impact "
-                  f"included), and after the first impact (issue 18's target): from {DAMBREAK_3D_IMPACT:g} t* = "
+                  f"included), and after the first impact (the noise target): from {DAMBREAK_3D_IMPACT:g} t* = "
                   f"{_fmt((any_.get('impact_end_s', math.nan) - any_.get('wet_from_s', math.nan)) * 1e3, '{:.0f}')} ms "
                   "after the wetting (t* = t √(g/H), H the column's height: the Lobovský rows' rule) to the end.", "",
                   "| variant | status | noise from wet | noise after the first impact | lag-1 autocorrelation, zero samples "
@@ -646,7 +646,7 @@ def write_doc(results: dict) -> None:
         lines.append("")
     push = results.get("push", {})
     if push:
-        lines += ["## The push after the start (issue 19): the 2D column's mean x-acceleration at 8 ms ÷ its "
+        lines += ["## The push after the start: the 2D column's mean x-acceleration at 8 ms ÷ its "
                   "t = 0+ value − 1", "",
                   "`validation.column_onset_run` on `cases/dambreak_2d.toml`; the target is within ±2 % at a/30 "
                   "and a/60. Beside it the still tank as shipped (the table above): the cure of the push must "
@@ -667,7 +667,7 @@ def write_doc(results: dict) -> None:
     if any(fronts[k] for k in ("front_h300_15", "front_h300_30", "front_h600_60")):
         lines += ["## Lobovský's front, no shift, gate modelled: H = 0.3 m at three spacings, H = 0.6 m at H/60", "",
                   "RMS relative error of x/H over the measured points from x/H = 0.1 to the end wall (the "
-                  "`lobovsky` check's measure; issue 19's target ≤ 0.05 at both depths, converging with l0).", "",
+                  "`lobovsky` check's measure; the release target ≤ 0.05 at both depths, converging with l0).", "",
                   "| variant | 0.3 m, H/15 | 0.3 m, H/30 | 0.3 m, H/60 | 0.6 m, H/60 |", "|---|---|---|---|---|"]
         for v in VARIANTS:
             rs = [fronts[k].get(v) for k in fronts]
@@ -775,7 +775,7 @@ def write_doc(results: dict) -> None:
                   f"l0 = {_fmt(any_.get('l0', float('nan')) * 1e3, '{:g}')} mm, dt = {_fmt(any_.get('dt'), '{:g}')} s, "
                   "every step. The noise (36) after the first impact at the 30 and 80 mm sensors with probes of "
                   "radius " + ", ".join(f"{r:g}" for r in RADII) + " l0 (2.1 l0 is the probes' definition; the wider "
-                  "ones are a diagnosis, not a remedy: issue 18 keeps the definition). A noise that the wider "
+                  "ones are a diagnosis, not a remedy: the measure keeps its definition). A noise that the wider "
                   "probes do not take out is coherent over the wall, not the particles' scatter. Then the share "
                   "of p − p̄'s power (2.1 l0, Hann window) in each band: the 10 ms mean passes part of what lies "
                   "below 100 Hz, so ringing there still counts.", "",

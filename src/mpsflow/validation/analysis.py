@@ -11,7 +11,7 @@ from ..refdata import load
 from ..signals import moving_mean, pressure_noise, wet_from  # noqa: F401  (docs/method.md eqs. 35, 36)
 
 #: RMS relative error allowed for the 2D dam-break front (Martin & Moyce, Koshizuka & Oka, T <= 3):
-#: the report's tolerance, used by the tests too (issue 2's target).
+#: the report's tolerance, used by the tests too (the report's target).
 FRONT_RMS_TOLERANCE = 0.10
 
 

@@ -58,7 +58,7 @@ def collapse_onset(suite) -> dict:
             else:
                 metrics.append(metric(f"push: |mean x-acceleration at {q['t_later'] * 1e3:.0f} ms ÷ its t = 0+ value − 1|, "
                                       f"{label}, l0 = a/{n:g}", abs(rel), "", tol,
-                                      reference="potential flow at t = 0+ (issue 19: within 2 %)"))
+                                      reference="potential flow at t = 0+ (within 2 %)"))
     errs = [r["error"] for r in runs]
     metrics.append(metric("pressure error: observed order of convergence",
                           math.log(errs[-2] / errs[-1]) / math.log(s["divisions"][-1] / s["divisions"][-2]), ""))

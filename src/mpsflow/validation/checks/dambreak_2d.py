@@ -14,7 +14,7 @@ import numpy as np
 from ..suite import metric
 
 #: RMS relative error allowed on Martin & Moyce's clock: the front (T ≤ 3) and the residual
-#: column against Table 6 (issue 19's targets).
+#: column against Table 6 (the report's targets).
 MM_CLOCK_TOLERANCE = 0.05
 INCH = 0.0254
 

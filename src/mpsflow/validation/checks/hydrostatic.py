@@ -19,7 +19,7 @@ def hydrostatic(suite, dim: int) -> dict:
                                      precision=suite.precision)
 
     def still_water(r, prefix="", judged=True):
-        """Pressure error and largest displacements; ``judged``: with issue 2's tolerances."""
+        """Pressure error and largest displacements; ``judged``: with the report's tolerances."""
         p_tol, d_tol = (0.03, 0.5) if judged else (None, None)
         p_ref, d_ref = ("ρ g (H − z)", "still water") if judged else ("", "")
         return [
@@ -77,7 +77,7 @@ def hydrostatic(suite, dim: int) -> dict:
                      "H: the top fluid layer plus half a layer spacing. The fluid starts on the close-packed "
                      "lattice (hexagonal / FCC): the square one is an unstable equilibrium of the pressure "
                      "gradient, and started on it the water shears (docs/method.md). The displacement target (≤ 0.5 l0 "
-                     "for every particle) is issue 2's. The still-tank cases put P = 0 half a spacing above the "
+                     "for every particle) is the report's. The still-tank cases put P = 0 half a spacing above the "
                      "top layer (method.free_surface = \"mirror\": the surface particles' pressure is solved); "
                      "with the paper's P = 0 on the surface particles (the lines marked so, without a tolerance) "
                      "the top two layers creep into each other and swap: the surface particles lack the "

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..suite import metric, plain_log_ticks
 
-#: RMS relative error allowed for the front before the end wall (issue 19's target).
+#: RMS relative error allowed for the front before the end wall (the release target).
 FRONT_TOLERANCE = 0.05
 #: The front's relative error is taken over measured points at least this far from the gate (x/H):
 #: at the gate x → 0 and a relative error means nothing.
