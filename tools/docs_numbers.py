@@ -10,7 +10,8 @@ A generated block sits between ``<!-- numbers:NAME -->`` and ``<!-- /numbers:NAM
   numbers with their tolerances; the speed from ``benchmarks/results/step_cost.json``;
 * README.md ``trust``: each check of that report with its verdict, in one table row;
 * README.md ``quickstart``: the main job's measured time (``benchmarks/results/quickstart.json``,
-  from ``python benchmarks/quickstart_time.py``);
+  from ``python benchmarks/quickstart_time.py``); ``suite``: the test command's
+  (``benchmarks/results/suite_time.json``, from ``python benchmarks/suite_time.py``);
 * docs/performance.md ``current``: the benchmarks' current tables, each with its date, commit,
   machine and the command that reproduces it.
 
@@ -116,6 +117,14 @@ def readme_quickstart() -> str:
             f"{q['dt'] * 1e3:.2g} ms) to t = {q['end_time']:g} s and renders its figures into "
             f"`{q['out']}/figures/`: {q['wall_minutes']:.0f} minutes on {q['machine']['cpus']} cores "
             f"({q['machine']['cpu']}; `python benchmarks/quickstart_time.py`, {q['date']}).")
+
+
+def readme_suite() -> str:
+    q = _load(RESULTS / "suite_time.json")
+    return (f"The second command installs in {q['install_seconds']:.0f} s and runs the suite in "
+            f"{q['test_seconds'] / 60:.1f} minutes ({q['tally']}) from a clean clone in a fresh venv on "
+            f"{q['machine']['cpus']} cores ({q['machine']['cpu']}; `python benchmarks/suite_time.py`, "
+            f"{q['date']}, commit {q['commit']}).")
 
 
 # --------------------------------------------------------------------------- performance
@@ -272,7 +281,7 @@ def _geometry_and_files() -> list[str]:
 
 
 BLOCKS = {
-    ROOT / "README.md": {"trust": readme_trust, "quickstart": readme_quickstart},
+    ROOT / "README.md": {"trust": readme_trust, "quickstart": readme_quickstart, "suite": readme_suite},
     ROOT / "docs" / "notes" / "status.md": {"status": readme_status},
     ROOT / "docs" / "performance.md": {"current": performance_current},
 }
