@@ -48,13 +48,15 @@ def main() -> None:
             t0 = time.perf_counter()
             r = subprocess.run(["bash", "-c", env_cmd + cmd], capture_output=True, text=True)
             times[name] = time.perf_counter() - t0
-            if r.returncode != 0:
+            if r.returncode != 0 and name == "install":
                 sys.exit(f"{cmd} failed ({r.returncode}):\n{r.stdout[-3000:]}{r.stderr[-3000:]}")
-        tally = next((ln.strip("= ") for ln in reversed(r.stdout.splitlines()) if re.search(r"\d+ passed", ln)), "")
+        # the tally as pytest closes it (a failing suite is recorded as it is, with its exit code)
+        tally = next((ln.strip("= ") for ln in reversed(r.stdout.splitlines()) if re.search(r"\d+ (passed|failed)", ln)), "")
+        tally = re.sub(r" in [\d.]+s.*$", "", tally)
     doc = {"benchmark": "suite_time", "command": "python benchmarks/suite_time.py " + " ".join(sys.argv[1:]),
            "readme_command": command, "date": time.strftime("%Y-%m-%d"), "commit": git_commit(),
            "machine": machine_info(), "install_seconds": times["install"], "test_seconds": times["tests"],
-           "tally": tally}
+           "tally": tally, "exit_code": r.returncode}
     Path(a.json).write_text(json.dumps(doc, indent=2) + "\n")
     print(f"install {times['install']:.0f} s, tests {times['tests'] / 60:.1f} minutes ({tally}); wrote {a.json}")
 
