@@ -81,14 +81,15 @@ def test_cuda_simulator_moving_walls_match_cpu():
     assert d["max_abs_p"] <= 1e-6 * d["p_scale"]
 
 
-@pytest.mark.parametrize("variant", ["wn+comp", "wnc", "wn+bulk"])
+@pytest.mark.parametrize("variant", ["wn+comp", "wnc", "wn+bulk", "loads"])
 def test_cuda_simulator_wall_normal_divergence_on_moving_walls_matches_cpu(variant):
     """method.divergence = 'wall_normal' (docs/method.md eqs. 46-48) and 'wall_normal_corrected'
     with method.source = 'mixed_bulk_surface' (eqs. 49, 50; 'mixed_bulk', eq. 45, is the '+call'
     case above) on CUDA, the first with the PPE's compressibility term (method.sound_speed, eq. 51), the third with it and
     the bulk viscosity (eq. 52, the remembered pressure relaxed on the device): the normals found on the host,
     uploaded and reordered with the particles; the gate lifted through the water and the swinging
-    tank of the moving-walls case — the same PPE iterations and pressure as on the CPU."""
+    tank of the moving-walls case — the same PPE iterations and pressure as on the CPU. 'loads': the
+    default scheme (docs/method.md eq. 55) as it composes them."""
     d = _run(2, 3, "float64", f"mg_cg+moving+{variant}")
     print(d)
     assert d["types_equal"] and d["surface_equal"]

@@ -9,7 +9,7 @@ import pytest
 
 from mpsflow import checkpoint
 from mpsflow.cli import main
-from mpsflow.config import validate
+from paper_scheme import validate
 from mpsflow.geometry import build_particles
 from mpsflow.motion import Motion
 from mpsflow.output import read_vtu
@@ -242,7 +242,7 @@ def test_bad_motion_input_is_one_line_naming_the_key_exit_2(tmp_path, capsys, mo
 
 @pytest.mark.parametrize("name", ["lobovsky_h300_2d", "lobovsky_h600_2d", "lobovsky_h300_3d"])
 def test_lobovsky_cases_hold_a_gate_three_spacings_thick_across_the_tank(cases_dir, name):
-    from mpsflow.config import load_case
+    from paper_scheme import load_case
 
     case = load_case(cases_dir / f"{name}.toml")
     particles, domain = build_particles(case)
@@ -395,7 +395,7 @@ def test_a_gate_holds_its_reservoir_at_rest_only_with_insulated_dry_walls(cases_
     27 % on average below 3 l0, up to 81 % beside the gate); with 'insulated' (docs/method.md eq. 54)
     the wall rows leave their dry neighbours out and the reservoir starts within 7 % on average
     (measured 5.0 %, the still tank's single solve 2.0 %) and within 20 % everywhere (13 %)."""
-    from mpsflow.config import load_case
+    from paper_scheme import load_case
     from mpsflow.validation.analysis import start_pressure_error
 
     case = load_case(cases_dir / "lobovsky_h600_2d.toml", overrides=[f'method.dry_walls="{dry_walls}"'])

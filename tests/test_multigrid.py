@@ -6,7 +6,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from mpsflow import backend_cpu as k
-from mpsflow.config import load_case, validate
+from paper_scheme import load_case, validate
 from mpsflow.multigrid import CellMultigrid
 from mpsflow.operators import INNER
 from mpsflow.particles import FLUID

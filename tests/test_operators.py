@@ -6,7 +6,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from mpsflow import backend_cpu as k
-from mpsflow.config import load_case, validate
+from paper_scheme import load_case, validate
 from mpsflow.operators import INNER, SURFACE
 from mpsflow.lattice import lattice_constants
 from mpsflow.particles import FLUID, kernel_weight

@@ -1,17 +1,26 @@
-"""Short physics checks against analytic solutions and experiments (docs/validation/README.md)."""
+"""Short physics checks against analytic solutions and experiments (docs/validation/README.md).
+
+The paper's scheme and its options, each on top of it: every case here is loaded with
+method.scheme = "paper" (``load_case`` below); the default scheme's own checks name it
+(``load_default``)."""
 
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mpsflow.config import load_case
+from mpsflow.config import load_case as load_default
 from mpsflow.run import make_simulation
 from mpsflow.validation import (ColumnOnset, column_onset_run, dambreak_front_history, hydrostatic_run,
                                koshizuka_oka, martin_moyce, rms_relative_error)
 
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
+
+
+def load_case(path, overrides=(), spacing=None):
+    """A case under the paper's scheme, the options given on top."""
+    return load_default(path, overrides=['method.scheme="paper"', *overrides], spacing=spacing)
 
 
 @pytest.mark.parametrize("name,tol", [("hydrostatic_2d", 0.03), ("hydrostatic_3d", 0.03)])
@@ -288,4 +297,25 @@ def test_the_quiet_bundle_meets_the_push_with_the_wall_normal_divergence(cases_d
           f"displacement {still['displacement'].max():.2f} l0")
     assert abs(plain) > 0.02  # what eq. (49) is for in this bundle
     assert abs(rel) <= 0.02 and abs(fine) <= 0.02 and r["error"] <= 0.01
+    assert still["error"] <= 0.03 and still["displacement"].max() <= 0.5 and still["lost"] == 0
+
+
+def test_the_default_scheme_keeps_the_push_and_the_still_tank(cases_dir):
+    """The default scheme ('loads', docs/method.md eq. 55: the divergence (49), gamma = 0.003, the
+    artificial sound (51) with its bulk viscosity (52), c and nu_b from the case's H and l0): the
+    push at 8 ms within 2 % at a/30 and a/60 (the rule for the default), the shipped still tank within
+    3 % of hydrostatic and 0.5 l0. Its pressure at 2 ms is not the incompressible t = 0+ field (the
+    artificial sound takes about 4 H / c to fill the column): reported, not judged."""
+    def push(divisions):
+        case = load_default(cases_dir / "dambreak_2d.toml", spacing=0.15 / divisions)
+        assert case.method["scheme"] == "loads" and case.method["sound_speed"] > 0
+        r = column_onset_run(case, 0.002, 0.008)
+        return r["mean_later"][0] / r["mean_exact"][0] - 1.0, r
+
+    rel, r = push(30)
+    fine, _ = push(60)
+    still = hydrostatic_run(load_default(cases_dir / "hydrostatic_2d.toml"))
+    print(f"push {rel:+.4f}, a/60 {fine:+.4f}; pressure at 2 ms {r['error']:.4f} rho g H RMS; still tank error "
+          f"{still['error']:.4f}, displacement {still['displacement'].max():.2f} l0")
+    assert abs(rel) <= 0.02 and abs(fine) <= 0.02
     assert still["error"] <= 0.03 and still["displacement"].max() <= 0.5 and still["lost"] == 0

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from mpsflow import backend_cpu as k
-from mpsflow.config import CaseError, load_case, validate
+from mpsflow.config import CaseError
+from paper_scheme import load_case, validate
 from mpsflow.operators import INNER
 from mpsflow.particles import FLUID
 from mpsflow.run import make_simulation

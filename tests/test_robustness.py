@@ -27,7 +27,8 @@ def test_resume_equals_uninterrupted_run_bitwise(cases_dir, tmp_path):
     is checked by the tests below and in test_motion.py)."""
     case = str(cases_dir / "dambreak_2d.toml")
     common = ["--set", "time.checkpoint_interval=0.004", "--set", "time.output_interval=0.004",
-              "--set", "method.reorder_interval=7", "--set", "method.repulsion_memory=0.8", "--no-progress",
+              "--set", "method.reorder_interval=7", "--set", 'method.scheme="paper"',
+              "--set", "method.repulsion_memory=0.8", "--no-progress",
               "--threads", "2"]
     full, part = tmp_path / "full", tmp_path / "part"
     assert main(["run", case, "--out", str(full), "--steps", "50", *common]) == 0

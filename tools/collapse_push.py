@@ -31,7 +31,7 @@ WIDTH = {"dambreak_2d": 0.15, "dambreak_3d": 0.45}
 
 def series(case_name: str, divisions: float, end: float, overrides: list[str]) -> np.ndarray:
     """Rows (t [s], x-error, up-error) for every step to ``end``."""
-    case = load_case(ROOT / "cases" / f"{case_name}.toml", overrides=overrides,
+    case = load_case(ROOT / "cases" / f"{case_name}.toml", overrides=['method.scheme="paper"', *overrides],
                      spacing=WIDTH[case_name] / divisions)
     up = case.dim - 1
     sim = make_simulation(case, "cpu", "float64")

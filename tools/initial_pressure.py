@@ -26,7 +26,8 @@ from mpsflow.validation.analysis import start_pressure_error  # noqa: E402
 def start_error(name: str, start: str, overrides: list[str]) -> tuple[float, float, int, int]:
     """(mean, largest) |P - ρ g (h - z)| ÷ ρ g h deeper than 3 l0, the t = 0 solves' iterations
     and the passes of eq. (53)."""
-    case = load_case(ROOT / "cases" / f"{name}.toml", overrides=[*overrides, f'method.initial_pressure="{start}"'])
+    case = load_case(ROOT / "cases" / f"{name}.toml", overrides=['method.scheme="paper"', *overrides,
+                                                                       f'method.initial_pressure="{start}"'])
     mean, worst, st = start_pressure_error(case)
     return mean, worst, st.ppe_iterations, st.projection_passes
 

@@ -40,7 +40,7 @@ def main(argv=None) -> int:
         for lattice in ("close_packed", "square"):
             for surface in ("mirror", "particles"):
                 case = load_case(ROOT / "cases" / f"{name}.toml", overrides=[
-                    *args.set, f'case.fluid_lattice="{lattice}"', f'method.free_surface="{surface}"'])
+                    'method.scheme="paper"', *args.set, f'case.fluid_lattice="{lattice}"', f'method.free_surface="{surface}"'])
                 for field in ("hydrostatic", "start"):
                     got = hydrostatic_imbalance(case, field)
                     cells = [f"{got[r][0]:.3f} / {got[r][1]:.3f}" if r in got else "—" for r in REGIONS]

@@ -34,7 +34,7 @@ def _case(jitter: float):
     from mpsflow.run import make_simulation
 
     raw = {"case": {"dimension": 2, "spacing": 0.01}, "time": {"dt": 0.001, "end_time": 0.01},
-           "method": {"matrix_precision": "float64"},
+           "method": {"scheme": "paper", "matrix_precision": "float64"},
            "tank": {"inner_min": [0.0, 0.0], "inner_max": [0.3, 0.3]},
            "fluid": [{"min": [0.0, 0.0], "max": [0.2, 0.12]}]}
     sim = make_simulation(validate(raw))

@@ -95,7 +95,17 @@ SCHEMES = {
                 "shifting": "fickian", "dynamic_stabilisation": False, "repulsion_memory": 0.0},
     "filtered": {"pressure_gradient": "symmetric", "divergence": "paper", "source": "mixed", "laplacian": "paper",
                  "shifting": "fickian", "dynamic_stabilisation": False, "repulsion_memory": 0.8},
+    "loads": {"pressure_gradient": "symmetric", "divergence": "wall_normal_corrected", "source": "mixed",
+              "laplacian": "paper", "shifting": "none", "dynamic_stabilisation": False, "repulsion_memory": 0.0,
+              "gamma": 0.003},
 }
+for _s in SCHEMES.values():
+    _s.setdefault("gamma", 0.01)
+#: The default scheme: the one for wall loads in violent flow (docs/method.md §7, *The scheme for loads*).
+DEFAULT_SCHEME = "loads"
+#: A scheme's artificial sound, scale-free (docs/method.md eq. 55): c = K_C sqrt(g H) and nu_b = K_B c l0,
+#: H the highest water at rest above the floor (config.fluid_top); a scheme not named here has none.
+SOUND = {"loads": (12.0, 1.0)}
 #: method.pressure_gradient's choices, in the order of Parameters.gradient_form.
 GRADIENTS = ("symmetric", "minimum", "corrected", "difference")
 
@@ -118,7 +128,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "surface_low": Key("float", 0.80, "n* <= surface_low n0: free surface (docs/method.md eq. 8)", _fraction),
         "surface_high": Key("float", 0.97, "n* >= surface_high n0: interior (docs/method.md §3)", _fraction),
         "surface_alpha": Key("float", 0.9, "alpha = surface_alpha * abs(F0) (docs/method.md eq. 10)", _positive),
-        "scheme": Key("choice", "paper", "the bundle of pressure models (docs/method.md §7): 'paper' (the seed's scheme, bit for bit: the gradient (5), the divergence (16), the mixed source (13), the Laplacian (6), no shifting), 'shifted' (the paper's operators with the particle shifting (37), (38)) or 'filtered' (the shifting and the repulsion memory, eq. 41, alpha = 0.8: quieter than 'paper' in violent flow, with still water kept; quieter still, and outside the schemes, are method.sound_speed with method.bulk_viscosity, docs/pressure/remedies.md); it sets the defaults of method.pressure_gradient, divergence, source, laplacian, shifting, dynamic_stabilisation and repulsion_memory, and a key given in the case wins", choices=tuple(SCHEMES)),
+        "scheme": Key("choice", DEFAULT_SCHEME, "the bundle of pressure models (docs/method.md §7): 'loads' (the default, for wall pressures in violent flow: the wall-normal corrected divergence (49), gamma = 0.003, and an artificial sound c = " f"{SOUND['loads'][0]:g}" " sqrt(g H) damped by nu_b = " f"{SOUND['loads'][1]:g}" " c l0, eqs. 51, 52, 55), 'paper' (the seed's scheme, bit for bit: the gradient (5), the divergence (16), the mixed source (13), the Laplacian (6), no shifting, incompressible), 'shifted' (the paper's operators with the particle shifting (37), (38)) or 'filtered' (the shifting and the repulsion memory, eq. 41, alpha = 0.8); it sets the defaults of method.pressure_gradient, divergence, source, laplacian, shifting, dynamic_stabilisation, repulsion_memory, gamma, sound_speed and bulk_viscosity, and a key given in the case wins", choices=tuple(SCHEMES)),
         "pressure_gradient": Key("choice", None, "gradient model (default: the scheme's): 'symmetric' (P_j + P_i), docs/method.md eq. 5, the paper's (unstable in the 2D dam break at l0 = a/60, docs/method.md); 'minimum' (P_j - P_min), Koshizuka & Oka (stable there, but 7 % hydrostatic error in 2D); 'corrected' (P_j - P_i with the corrective matrix, eq. 34, Khayyer & Gotoh 2011); 'difference' (P_j - P_i, eq. 39: consistent, not repulsive; with method.dynamic_stabilisation)", choices=GRADIENTS),
         "free_surface": Key("choice", "particles", "where the PPE puts P = 0: 'particles' (on the free-surface particles, docs/method.md §3-4, the paper's) or 'mirror' (half a spacing beyond them: a surface particle's pressure is solved, its missing neighbours mirrored at -P; the still tanks stay within 0.4 l0, docs/method.md)", choices=("particles", "mirror")),
         "divergence": Key("choice", None, "velocity divergence in the PPE source (docs/method.md eq. 13; default: the scheme's): 'paper' (eq. 16, over every neighbour), 'corrected' (eqs. 26, 27: over the fluid neighbours with a corrective matrix, exact for linear velocity fields at walls and the free face; the collapse's push stays right, but the close-packed still tank blows up, docs/method.md), 'hs' (eq. 31: the time derivative of the number density, Khayyer & Gotoh 2009), 'corrected_walls' ((26) at the wall particles only, (16) at the fluid: stable in the close-packed still tank, where 'corrected' is not; docs/method.md), 'corrected_all' ((26) at the wall particles, eq. 44 at the fluid: over every neighbour, the walls at their own velocity; with method.source = 'mixed_bulk' the push's cure that keeps the close-packed still tank, docs/method.md) or 'wall_normal' (eq. 48: eq. 16 with the relative velocity of a fluid particle and a wall or dummy particle taken along the wall's normal, eqs. 46, 47: a wall sliding past the water, a lifted gate or a sloshing tank's floor, or water sliding along a wall, is not read as compression or expansion) or 'wall_normal_corrected' (eq. 49: eq. 44 at the fluid with a wall or dummy neighbour's relative velocity along its normal, eq. 48 at the wall particles; with method.source = 'mixed_bulk' or 'mixed_bulk_surface' the push within 2 % at a/30 and a/60; with 'mixed_bulk' Lobovský's dam break goes unstable at its end-wall impact, with 'mixed_bulk_surface' it runs through, docs/method.md)", choices=("paper", "corrected", "hs", "corrected_walls", "corrected_all", "wall_normal", "wall_normal_corrected")),
@@ -130,11 +140,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "dynamic_stabilisation": Key("bool", None, "dynamic stabilisation after the pressure correction (default: the scheme's): fluid pairs closer than ds_distance are parted by the pressure that would restore that distance in one step (docs/method.md eq. 40, after Tsuruta, Khayyer & Gotoh 2013)"),
         "ds_distance": Key("float", 0.8, "d of the dynamic stabilisation, in l0 (docs/method.md eq. 40)", _fraction),
         "repulsion_memory": Key("float", None, "alpha of the pressure in the P_i term of the symmetric gradient (default: the scheme's; 0: the paper's eq. 5): that term takes the exponential moving average P~ = alpha P~ + (1 - alpha) P over the steps, so that it no longer answers the step's own pressure at once and the projection stops overshooting; still water (P steady) feels the paper's gradient (docs/method.md eq. 41)", _memory),
-        "sound_speed": Key("float", 0.0, "an artificial sound speed c [m/s] for the PPE's compressibility term (docs/method.md eq. 51, the small-compressibility approach: the PPE row gets (P^{n+1} - P^n) / (c dt)^2, so the pressure follows a change of the source over the time a sound wave needs to cross about a spacing instead of within the step; in still water, where P does not change, the term vanishes; measured in docs/pressure/remedies.md, rows c20-c320); 0: incompressible, the paper's", _non_negative),
-        "bulk_viscosity": Key("float", 0.0, "with method.sound_speed: a bulk viscosity nu_b [m^2/s] that damps the artificial sound (docs/method.md eq. 52): the pressure the gradient uses carries the viscous stress nu_b rho div V of the compression, so the ringing of the water at its acoustic period (about 4 depth / c) dies out instead of reaching the probes; still water, where nothing is compressed, is unchanged; 0: none (eq. 51 alone). Not with method.repulsion_memory (both keep the remembered pressure)", _non_negative),
+        "sound_speed": Key("float", None, "an artificial sound speed c [m/s] (default: the scheme's; 'loads': " f"{SOUND['loads'][0]:g}" " sqrt(g H), H the highest water at rest above the floor, eq. 55; the others 0) for the PPE's compressibility term (docs/method.md eq. 51, the small-compressibility approach: the PPE row gets (P^{n+1} - P^n) / (c dt)^2, so the pressure follows a change of the source over the time a sound wave needs to cross about a spacing instead of within the step; in still water, where P does not change, the term vanishes; measured in docs/pressure/remedies.md, rows c20-c320); 0: incompressible, the paper's", _non_negative),
+        "bulk_viscosity": Key("float", None, "with method.sound_speed: a bulk viscosity nu_b [m^2/s] (default: the scheme's; 'loads': " f"{SOUND['loads'][1]:g}" " c l0, eq. 55; the others 0) that damps the artificial sound (docs/method.md eq. 52): the pressure the gradient uses carries the viscous stress nu_b rho div V of the compression, so the ringing of the water at its acoustic period (about 4 depth / c) dies out instead of reaching the probes; still water, where nothing is compressed, is unchanged; 0: none (eq. 51 alone). Not with method.repulsion_memory (both keep the remembered pressure)", _non_negative),
         "initial_pressure": Key("choice", "ppe", "the pressure the flow starts with (docs/method.md, 'The pressure at t = 0'): 'ppe' (the first step's PPE with its divergence source alone: output 0 and the warm start; the paper's steps then take out within a step or two the divergence its gradient leaves) or 'projected' (that pressure corrected in passes, eq. 53, until the step's own gradient (5) leaves no divergence for the next solve: for method.sound_speed, whose pressure remembers the last one, so that a column released at t = 0 starts with the push of potential flow instead of a steady deficit, and still water on the square lattice nearer hydrostatics; not with case.fluid_lattice = 'close_packed'; measured in docs/method.md and docs/validation/sound_speed_20_bulk_0.3_projected/)", choices=("ppe", "projected")),
         "dry_walls": Key("choice", "grounded", "what a wall particle's PPE row does with its surface wall neighbours, the dry part of a wall (docs/method.md eq. 54): 'grounded' (the paper's: they are P = 0 in its Laplacian, so the wall layer carries P = 0 from its dry part to its wet part: under and through a gate it drains the reservoir's pressure) or 'insulated' (they are left out of wall rows; the fluid's rows keep them)", choices=("grounded", "insulated")),
-        "gamma": Key("float", 0.01, "weight of the number-density part of the mixed PPE source (docs/method.md eq. 13)", _gamma),
+        "gamma": Key("float", None, "weight of the number-density part of the mixed PPE source (docs/method.md eq. 13; default: the scheme's, 0.01 the paper's, 0.003 'loads')", _gamma),
         "solver": Key("choice", "mg_cg", "linear solver of the PPE: 'mg_cg' (CG preconditioned by a cell-aggregation multigrid, see method.multigrid_particle_level: 4x fewer iterations than Jacobi-PCG, 2x faster steps in the 3D dam break, docs/performance.md), 'jacobi_cg' (Jacobi-preconditioned CG), 'cg' (no preconditioner)", choices=("mg_cg", "jacobi_cg", "cg")),
         "multigrid_particle_level": Key("choice", "additive", "how the 'mg_cg' preconditioner treats the particle level: 'additive' (a Jacobi term plus the coarse correction, one matrix product per CG iteration) or 'v_cycle' (Jacobi sweeps before and after the coarse correction, three matrix products per iteration, fewer iterations); docs/performance.md has the measurement", choices=("additive", "v_cycle")),
         "matrix_precision": Key("choice", "float32", "storage of the PPE matrix's off-diagonal entries: 'float32' halves the solver's matrix traffic (1.6x faster solve, pressure within 2e-6 of the float64 matrix's, docs/performance.md); vectors, diagonal and sums stay in the run's precision", choices=("float32", "float64")),
@@ -298,6 +308,14 @@ def _coerce(path, dotted, key: Key, value, dim):
     return value
 
 
+def _did_you_mean(word: str, known) -> str:
+    """' (did you mean 'x'?)' for the nearest known name (difflib), else ''."""
+    import difflib
+
+    near = difflib.get_close_matches(str(word), list(known), n=1, cutoff=0.6)
+    return f" (did you mean '{near[0]}'?)" if near else ""
+
+
 def _fill_section(path, name, given, schema, dim):
     if not isinstance(given, dict):
         raise _err(path, name, "must be a table")
@@ -305,7 +323,7 @@ def _fill_section(path, name, given, schema, dim):
     for k in given:
         if k not in schema:
             known = ", ".join(schema)
-            raise _err(path, f"{name}.{k}", f"unknown key; known keys of [{name}]: {known}")
+            raise _err(path, f"{name}.{k}", f"unknown key{_did_you_mean(k, schema)}; known keys of [{name}]: {known}")
     for k, key in schema.items():
         dotted = f"{name}.{k}"
         if k in given:
@@ -324,7 +342,8 @@ def validate(raw: dict, path: str = "<case>", overrides=()) -> Case:
     for k in raw:
         if k not in SCHEMA and k not in TABLE_SCHEMA:
             known = ", ".join(list(SCHEMA) + [f"[[{t}]]" for t in TABLE_SCHEMA])
-            raise _err(path, k, f"unknown section; known sections: {known}")
+            raise _err(path, k, f"unknown section{_did_you_mean(k, list(SCHEMA) + list(TABLE_SCHEMA))}; "
+                       f"known sections: {known}")
     case_sec = raw.get("case")
     if not isinstance(case_sec, dict) or "dimension" not in case_sec:
         raise _err(path, "case.dimension", "is required (2 or 3)")
@@ -449,6 +468,20 @@ def fluid_top(data, dim, meshes=None) -> float:
     return max(tops) - floor if tops else 0.0
 
 
+def sound_speed_and_bulk_viscosity(data, dim, meshes=None) -> None:
+    """method.sound_speed and method.bulk_viscosity where the case leaves them to the scheme:
+    docs/method.md eq. (55), c = K_C sqrt(g H), nu_b = K_B c l0 (``SOUND``); 0 for a scheme without
+    an artificial sound, and no bulk viscosity without a sound speed."""
+    meth = data["method"]
+    k_c, k_b = SOUND.get(meth["scheme"], (0.0, 0.0))
+    g = math.sqrt(sum(x * x for x in data["physics"]["gravity"]))
+    H = fluid_top(data, dim, meshes)
+    if meth["sound_speed"] is None:
+        meth["sound_speed"] = k_c * math.sqrt(g * H)
+    if meth["bulk_viscosity"] is None:
+        meth["bulk_viscosity"] = k_b * meth["sound_speed"] * data["case"]["spacing"] if meth["sound_speed"] > 0.0 else 0.0
+
+
 def _derived_defaults(data, dim, meshes=None) -> set:
     """Fill the keys whose default follows other keys; returns their names ("time.output_interval")."""
     phys, meth, tim = data["physics"], data["method"], data["time"]
@@ -467,6 +500,7 @@ def _derived_defaults(data, dim, meshes=None) -> set:
     for k, v in SCHEMES[meth["scheme"]].items():
         if meth[k] is None:
             meth[k] = v
+    sound_speed_and_bulk_viscosity(data, dim, meshes)
     if meth["re_laplacian"] is None:
         meth["re_laplacian"] = 3.1 if dim == 2 else 2.1
     if tim["output_interval"] is None:

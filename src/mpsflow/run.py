@@ -115,6 +115,14 @@ def copy_case_files(case: Case, out: Path) -> list:
     return copies
 
 
+def scheme_summary(case: Case) -> dict:
+    """The pressure scheme as run: its name and the values it gave (docs/method.md §7, eq. 55)."""
+    m = case.method
+    keys = ("pressure_gradient", "divergence", "source", "laplacian", "shifting", "gamma", "sound_speed",
+            "bulk_viscosity")
+    return {"name": m["scheme"], **{k: m[k] for k in keys}}
+
+
 def check_stability(sim: Simulation, st) -> None:
     """Raise :class:`Unstable` on NaN/Inf, a speed or Courant number over its limit, or a PPE solve
     that ended above its tolerance (iteration cap reached, or CG broke down)."""
@@ -216,13 +224,19 @@ def run_case(case: Case | None, out: Path, steps: int | None = None, end_time: f
         "particles": {k: counts[k] for k in ("fluid", "wall", "dummy", "total")},
         "status": "built", "steps": 0, "sim_time": 0.0, "wall_time_s": 0.0, "us_per_particle_step": None,
         "ppe_iterations_mean": None, "lost_particles": 0, "machine": machine_info(),
+        "scheme": scheme_summary(case), "dt": dt, "steps_planned": steps,
     }
     log(f"device: {backend.name} ({summary['device_name']}), precision {precision}, threads {summary['threads']}")
     log(f"{case.case['name']}: {counts['fluid']:,} fluid, {counts['wall']:,} wall, {counts['dummy']:,} dummy, "
-        f"{counts['total']:,} total particles (l0 = {case.l0:g} m)")
+        f"{counts['total']:,} total particles (l0 = {case.l0:g} m); dt = {dt:g} s, {steps:,} steps")
+    sc = summary["scheme"]
+    log(f"scheme {sc['name']}: divergence {sc['divergence']}, gamma {sc['gamma']:g}"
+        + (f", sound speed {sc['sound_speed']:.4g} m/s, bulk viscosity {sc['bulk_viscosity']:.4g} m^2/s"
+           if sc["sound_speed"] > 0 else ", incompressible"))
     writer = RunWriter(out, surfaces=lambda: solid_surfaces(case), motions=WallMotions(case),
                        background=background_frames)
-    if steps == 0 and not resume:
+    if steps == 0 and not resume:  # the geometry alone, to check in ParaView before a run
+        writer.write_particles(particles, 0.0)
         writer.write_summary(summary)
         writer.close()
         return summary

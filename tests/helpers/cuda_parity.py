@@ -27,11 +27,14 @@ def tiny_case(dim: int, solver: str = "jacobi_cg"):
     method.source = 'mixed_bulk' (eqs. 44, 45); '+wn' method.divergence = 'wall_normal' (eqs. 46-48); '+wnc'
     method.divergence = 'wall_normal_corrected' with method.source = 'mixed_bulk_surface' (eqs. 49, 50); '+comp' method.sound_speed = 20 m/s (eq. 51); '+bulk' that and method.bulk_viscosity = 0.3 m²/s (eq. 52); '+proj' method.initial_pressure = 'projected' (eq. 53); '+ds' method.dynamic_stabilisation with d = 0.95 l0 (eq. 40); '+mem' method.repulsion_memory = 0.8
     (eq. 41); '+dry' method.dry_walls = 'insulated' (eq. 54); '+moving' (2D) lifts a gate out of the water (an obstacle in linear motion) in a tank that
-    oscillates sideways (harmonic)."""
+    oscillates sideways (harmonic); '+loads' the default scheme (docs/method.md eq. 55) in place of the paper's."""
     raw = _tiny_raw(dim)
+    raw["method"]["scheme"] = "paper"  # the options below are each on top of the paper's scheme
     solver, *extras = solver.split("+")
     for extra in extras:
-        if extra == "mirror":
+        if extra == "loads":
+            raw["method"]["scheme"] = "loads"
+        elif extra == "mirror":
             raw["method"]["free_surface"] = extra
         elif extra == "cdiv":
             raw["method"]["divergence"] = "corrected"
@@ -100,7 +103,7 @@ ALL = [("reductions", ()), ("probes", ()), ("coincident", ()), ("transfers", ())
     (f"{dim}d_{solver}", (dim, "float64", solver)) for dim, solver in (
         (2, "mg_cg+mirror"), (2, "mg_cg+moving+diff+ds"), (3, "mg_cg+cdiv+mem"), (3, "mg_cg+kg+shift"),
         (2, "mg_cg+kg"), (2, "mg_cg+cwall"), (3, "mg_cg+call"), (3, "mg_cg+wn"), (2, "mg_cg+moving+bulk+proj"),
-        (2, "mg_cg+bulk+proj+kg"), (2, "mg_cg+moving+dry"))]
+        (2, "mg_cg+bulk+proj+kg"), (2, "mg_cg+moving+dry"), (2, "mg_cg+moving+loads"), (3, "mg_cg+loads"))]
 
 
 def main():
