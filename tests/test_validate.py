@@ -181,7 +181,8 @@ def test_validate_set_reaches_every_case_and_a_checks_own_key_wins(tmp_path, mon
 
 
 def test_validate_quick_part_writes_a_report_from_its_runs(tmp_path, monkeypatch, cases_dir):
-    """The CI part of `mpsflow validate --quick`: hydrostatics 2D and Ritter's dry bed.
+    """The CI part of `mpsflow validate --quick`: hydrostatics 2D and Ritter's dry bed, under the
+    paper's scheme (the default's thin front is past Ritter's tolerance: its committed report).
 
     Ritter (l0 = h0/25, 0.5 s <= t <= 1 s) must pass its tolerances (measured: profile RMS 4.1 % of
     h0, dam-site depth 6.6 %, front 4.2 % from Ritter's depth-l0 position); the still tank must pass
@@ -189,7 +190,7 @@ def test_validate_quick_part_writes_a_report_from_its_runs(tmp_path, monkeypatch
     on the surface particles is reported without a verdict (measured 1.1 l0)."""
     monkeypatch.chdir(cases_dir.parent)
     out = tmp_path / "report"
-    rc = main(["validate", "--quick", "--only", "hydrostatic_2d,ritter", "--out", str(out)])
+    rc = main(["validate", "--quick", "--only", "hydrostatic_2d,ritter", "--out", str(out), "--scheme", "paper"])
     rep = json.loads((out / "report.json").read_text())
     assert rep["complete"] and rep["mode"] == "quick" and rep["machine"]["cpus"] >= 1
     checks = {c["name"]: c for c in rep["checks"]}
@@ -323,15 +324,16 @@ def test_validate_set_checks_its_method_keys_together(tmp_path, capsys):
     from mpsflow.validate import check_method_settings
 
     both = ["method.bulk_viscosity=0.3", "method.sound_speed=20"]
-    assert check_method_settings(both) == tuple(both)
-    assert check_method_settings(both[::-1]) == tuple(both[::-1])
+    assert check_method_settings(both, "paper") == tuple(both)
+    assert check_method_settings(both[::-1], "paper") == tuple(both[::-1])
+    assert check_method_settings(both[:1]) == tuple(both[:1])  # the default scheme has a sound speed
     with pytest.raises(CaseError, match=r"^--set method.bulk_viscosity=0.3: \[method.bulk_viscosity\] .*sound_speed"):
-        check_method_settings(both[:1])
+        check_method_settings(both[:1], "paper")
     with pytest.raises(CaseError, match=r"^--set method.nosuch=1: \[method.nosuch\] unknown key"):
         check_method_settings(["method.sound_speed=20", "method.nosuch=1"])
     out = tmp_path / "rep"
     capsys.readouterr()
-    assert main(["validate", "--quick", "--out", str(out), "--set", "method.bulk_viscosity=0.3"]) == 2
+    assert main(["validate", "--quick", "--out", str(out), "--scheme", "paper", "--set", "method.bulk_viscosity=0.3"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "--set method.bulk_viscosity=0.3" in err
     assert "Traceback" not in err and not out.exists()

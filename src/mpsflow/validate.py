@@ -21,7 +21,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from .config import SCHEMES
+from .config import DEFAULT_SCHEME, SCHEMES
 from .output import atomic_write
 from .validation.report import _fmt, report_dict, report_html, report_markdown
 from .validation.suite import MODE_TIME, MODES, Suite, _cases_dir, metric  # noqa: F401  (the suite's names, for users and tests)
@@ -57,7 +57,7 @@ def run_validate(args) -> int:
                   file=sys.stderr)
             return 2
     try:
-        method = check_method_settings(args.set)
+        method = check_method_settings(args.set, args.scheme)
     except (CaseError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -109,10 +109,10 @@ def run_validate(args) -> int:
     return 0 if rep["failed"] == 0 else 1
 
 
-def check_method_settings(settings) -> tuple[str, ...]:
+def check_method_settings(settings, scheme: str = DEFAULT_SCHEME) -> tuple[str, ...]:
     """``--set KEY=VALUE`` of validate: method keys only (a check chooses its own cases,
-    spacings and times), each checked on a shipped case before anything is written; a
-    :class:`CaseError` names the key and the fix."""
+    spacings and times), each checked on a shipped case under ``scheme`` (``--scheme``) before
+    anything is written; a :class:`CaseError` names the key and the fix."""
     from .config import CaseError, load_case
 
     out = []
@@ -123,7 +123,7 @@ def check_method_settings(settings) -> tuple[str, ...]:
                             "method.divergence=corrected): the checks choose their own cases, spacings and times")
         out.append(kv)
     try:  # all together (a key may need another: method.bulk_viscosity needs method.sound_speed)
-        load_case(_cases_dir() / "dambreak_2d.toml", overrides=out)
+        load_case(_cases_dir() / "dambreak_2d.toml", overrides=[f"method.scheme={scheme!r}", *out])
     except CaseError as e:  # an unknown key or a bad value: the case loader's line, said of its --set
         reason = str(e).split(": ", 1)[-1]
         named = [kv for kv in out if reason.startswith(f"[{kv.split('=', 1)[0].strip()}]")]
@@ -179,6 +179,7 @@ def add_arguments(ap) -> None:
     ap.add_argument("--set", action="append", default=[], metavar="method.KEY=VALUE",
                     help="a method key for every case, on top of --scheme (repeatable; docs/case-format.md), e.g. "
                          "--set method.divergence=corrected; a check's own method keys still win")
-    ap.add_argument("--scheme", default="paper", choices=tuple(SCHEMES),
-                    help="method.scheme of every case (docs/method.md §7; default paper, the seed's scheme); a "
+    ap.add_argument("--scheme", default=DEFAULT_SCHEME, choices=tuple(SCHEMES),
+                    help=f"method.scheme of every case (docs/method.md §7; default {DEFAULT_SCHEME}, as for a case that "
+                         "names none; paper: the seed's scheme); a "
                          "check's own method keys still win")

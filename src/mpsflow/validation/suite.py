@@ -102,10 +102,12 @@ class Suite:
     """Runs the checks of one mode into ``out`` and keeps their records."""
 
     def __init__(self, out: Path, mode: str = "quick", log=print, device: str = "cpu", precision: str = "float64",
-                 scheme: str = "paper", method: tuple = ()):
+                 scheme: str | None = None, method: tuple = ()):
         self.out, self.mode, self.log = Path(out), mode, log
         self.device, self.precision = device, precision
-        self.scheme = scheme  # method.scheme of every case (docs/method.md §7); a check's own keys win
+        from ..config import DEFAULT_SCHEME
+
+        self.scheme = scheme or DEFAULT_SCHEME  # method.scheme of every case (docs/method.md §7); a check's keys win
         self.method = tuple(method)  # "method.KEY=VALUE" for every case, after the scheme; a check's own keys win
         self.settings = MODES[mode]
         self.figdir = self.out / "figures"
@@ -118,7 +120,7 @@ class Suite:
     def case(self, name, spacing=None, overrides=()):
         from ..config import load_case
 
-        scheme = [f"method.scheme={self.scheme!r}"] if self.scheme != "paper" else []
+        scheme = [f"method.scheme={self.scheme!r}"]  # over a case's own (the bend's files name 'paper')
         return load_case(self.cases / f"{name}.toml", overrides=scheme + list(self.method) + list(overrides),
                          spacing=spacing)
 

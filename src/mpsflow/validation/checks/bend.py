@@ -7,9 +7,16 @@ import numpy as np
 from ..suite import metric, PAPER_BEND
 
 
+#: The wall probes whose pressure noise (docs/method.md eq. 36) is judged while they are wet.
+NOISE_PROBES = ("A1", "B1", "C1")
+NOISE_TOLERANCE = 0.05
+NOISE_WINDOW = 0.01  # [s] the noise measure's moving mean
+
+
 def bend(suite) -> dict:
     from ...plot import _read_csv, plot_maxima_comparison, plot_run, probe_maxima
     from ...run import run_case
+    from ...signals import pressure_noise, wet_from
 
     s = suite.settings["bend"]
     metrics, figs, details, dirs = [], [], {}, []
@@ -18,6 +25,7 @@ def bend(suite) -> dict:
         case = suite.case(f"bend/{tag}", spacing=l0,
                          overrides=[f"bend.profile_times={list(map(float, s['profile_times']))!r}",
                                     "time.output_interval=0.5"])
+        case.data["time"]["probe_interval"] = case.time["dt"]  # every step: the noise measure (36) needs it
         out = suite.out / "runs" / f"bend_{tag}"
         summary = run_case(case, out, end_time=s["end_time"], device=suite.device, precision=suite.precision,
                            progress=False, overwrite=True, log=lambda *a: None)
@@ -49,6 +57,19 @@ def bend(suite) -> dict:
                               reference="mass conservation"))
         metrics.append(metric(f"{depth} m: time the front reaches the bend wall (probe A1 wet)", arrival, "s",
                               reference="paper: the front passes the bend at 3 s"))
+        for name in NOISE_PROBES:
+            if name not in hp:
+                continue
+            p = pr[:, hp.index(name)]
+            t0 = wet_from(pr[:, 0], p, NOISE_WINDOW)
+            if t0 is None:
+                metrics.append(metric(f"{depth} m: {name} stays dry to {s['end_time']:g} s (its noise not judged)",
+                                      0.0, ""))
+                continue
+            nz = pressure_noise(pr[:, 0], p, NOISE_WINDOW, t0=t0)
+            metrics.append(metric(f"{depth} m: pressure noise at {name} while wet (from {t0:.2f} s; eq. 36, "
+                                  f"{NOISE_WINDOW * 1e3:g} ms mean, every step)", nz["noise"], "", NOISE_TOLERANCE,
+                                  reference="docs/method.md eq. 36"))
         for tp, pk in peaks.items():
             metrics.append(metric(f"{depth} m, t = {tp:g} s: highest level within 1.5 m of the bend (s = "
                                   f"{bend_wall - 1.5 - b['channel_width']:.2f}-{bend_wall + 0.5:.2f} m) is at s",
@@ -73,5 +94,7 @@ def bend(suite) -> dict:
             "metrics": metrics, "figures": figs, "details": details,
             "notes": "Coarse spacing: compare shapes and times, not decimals. The paper's readings (docs/bend/README.md) "
                      "are listed beside the measured positions; no experimental bend data is public "
-                     "(shared/data/README.md), so only mass conservation and the growth of the pressure "
-                     "maxima with depth carry a tolerance."}
+                     "(shared/data/README.md), so only mass conservation, the pressure noise at A1, B1 "
+                     "and C1 while wet (each from the time its 10 ms mean first reaches a tenth of its largest "
+                     "value; a probe still dry at the end is not judged) and the growth of the pressure maxima "
+                     "with depth carry a tolerance."}

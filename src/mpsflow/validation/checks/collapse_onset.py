@@ -43,10 +43,10 @@ def collapse_onset(suite) -> dict:
            "this report's settings (" + ", ".join(([f"method.scheme = {suite.scheme!r}"] if suite.scheme != "paper"
                                                    else []) + list(suite.method)) + ")")
     for n in s["push_divisions"]:
-        for label, ov, tol in ((own, [], None),
+        for label, ov, tol in ((own, [], 0.02),
                                ("method.divergence = 'corrected', γ = 0.01", ['method.divergence="corrected"'], None),
                                ("method.divergence = 'corrected', γ = 0", ['method.divergence="corrected"',
-                                                                            "method.gamma=0.0"], 0.02),
+                                                                            "method.gamma=0.0"], None),
                                ("method.divergence = 'corrected_all', method.source = 'mixed_bulk'",
                                 ['method.divergence="corrected_all"', 'method.source="mixed_bulk"'], None)):
             q = column_onset_run(suite.case("dambreak_2d", spacing=a / n, overrides=ov), s["t"], s["t_later"],
@@ -136,8 +136,11 @@ def collapse_onset(suite) -> dict:
                      "and for the option method.divergence = 'corrected' (a corrective-matrix divergence over the "
                      "fluid neighbours, docs/method.md eqs. 26, 27), with the paper's γ = 0.01 and with γ = 0 "
                      "(the density part of the source, γ (ρ/Δt²)(n* − n0)/n0, acts on the lattice's number-density "
-                     "deficit at walls and face, which grows in weight as Δt shrinks); the γ = 0 line is judged against "
-                     "the issue's 2 %, though that option cannot keep the still tank still (docs/method.md). The "
+                     "deficit at walls and face, which grows in weight as Δt shrinks), reported. The report's own "
+                     "scheme is judged against the 2 % push target (docs/method.md, *What the report judges*: the "
+                     "push is checked against an exact solution). With an artificial sound (method.sound_speed, "
+                     "the default scheme) the t = 0+ lines lose by construction: the pressure fills the column over "
+                     "its acoustic time, about 4 H / c, not at once. The "
                      "'corrected_all' line is the cure that does (eqs. 44, 45: (26) over every neighbour at the fluid, "
                      "the density term only away from the walls), reported. Every line runs on top of the "
                      "report's own settings."}

@@ -1,8 +1,8 @@
 """The ``dambreak_2d`` check (docs/validation/README.md): its runs, metrics with tolerances, figure and note.
 
-Martin & Moyce's times are on their own clock (docs/method.md eq. 25): the run is put on it by the
-shift ΔT that makes its front pass Z = 1.44 at T = 1.19, and judged there; the unshifted errors
-are kept as reported lines.
+Martin & Moyce's front times are on their own clock (docs/method.md eq. 25): the run is put on it by
+the shift ΔT that makes its front pass Z = 1.44 at T = 1.19, and its fronts are judged there; the
+residual column (Table 6) is judged unshifted, on the release clock; the other readings are reported.
 """
 
 from __future__ import annotations
@@ -45,15 +45,17 @@ def dambreak_2d(suite) -> dict:
         metrics.append(metric(f"front RMS relative error vs Martin & Moyce a = {w:g} in, on their clock (T ≤ 3)",
                               clocks["front"][w], "", MM_CLOCK_TOLERANCE,
                               reference="martin_moyce_1952_surge_front_pysph.csv"))
-    metrics.append(metric("residual column RMS relative error vs Martin & Moyce Table 6 (n² = 2), on their clock",
-                          clocks["column"], "", MM_CLOCK_TOLERANCE,
+    # Table 6 is judged on the release clock (docs/martin_moyce/clocks.md: refined runs want no shift);
+    # the fronts stay on Martin & Moyce's clock.
+    metrics.append(metric("residual column RMS relative error vs Martin & Moyce Table 6 (n² = 2), unshifted "
+                          "(released at t = 0)", clocks["column_unshifted"], "", MM_CLOCK_TOLERANCE,
                           reference="martin_moyce_1952_tables_universe_status.csv (MM2_table6)"))
     for w in mm:
         metrics.append(metric(f"front RMS relative error vs Martin & Moyce a = {w:g} in, unshifted (released at "
                               "t = 0; reported)", clocks["front_unshifted"][w], "",
                               reference="martin_moyce_1952_surge_front_pysph.csv"))
-    metrics.append(metric("residual column RMS relative error vs Table 6, unshifted (reported)",
-                          clocks["column_unshifted"], "",
+    metrics.append(metric("residual column RMS relative error vs Table 6, on Martin & Moyce's clock (reported)",
+                          clocks["column"], "",
                           reference="martin_moyce_1952_tables_universe_status.csv (MM2_table6)"))
     # Which clock each table would want of this run (reported): the shift that fits the front
     # alone against the one that fits the residual column alone. Martin & Moyce's footnote puts the
@@ -104,9 +106,10 @@ def dambreak_2d(suite) -> dict:
             "metrics": metrics, "figures": [suite.figure(fig, "dambreak_2d.png")],
             "notes": "Martin & Moyce could not record the start of the motion; their times are normalised so that "
                      "the front passes Z = 1.44 at T = 1.19 (their Table 2 footnote). The run is put on that clock "
-                     "by the shift ΔT (docs/method.md eq. 25), and the front and the residual column (Table 6, the "
-                     "n² = 2 column; the jax-sph height series is the square column and is no longer used) are "
-                     "judged there; the unshifted errors stay as reported lines. Koshizuka & Oka's time origin is "
+                     "by the shift ΔT (docs/method.md eq. 25), and the fronts are judged there; the residual column "
+                     "(Table 6, the n² = 2 column; the jax-sph height series is the square column and is no longer "
+                     "used) is judged unshifted, on the release clock, which refined runs want "
+                     "(docs/martin_moyce/clocks.md); the other clock's errors stay as reported lines. Koshizuka & Oka's time origin is "
                      "not documented either; their comparison is unshifted, as before, with its old tolerance. "
                      "Reported beside them, the shift that fits the front alone and the one that fits the residual "
                      "column alone (docs/method.md, Martin & Moyce's clock): where the two differ, one clock cannot "
