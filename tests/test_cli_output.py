@@ -48,15 +48,55 @@ def test_run_writes_paraview_probes_summary(cases_dir, tmp_path):
     assert (out / "log.txt").exists()
 
 
-def test_steps_zero_counts_only(cases_dir, tmp_path):
+def test_steps_zero_writes_the_geometry_to_check_before_a_run(cases_dir, tmp_path):
+    """--steps 0 builds the case and writes its particles at t = 0 and the solids' surfaces, listed
+    in particles.pvd (a geometry to open in ParaView before a run), and no step; the start-up line
+    names the particles, dt, the steps and the scheme's values."""
     out = tmp_path / "count"
-    r = subprocess.run([sys.executable, "-m", "mpsflow.cli", "run", str(cases_dir / "dambreak_3d.toml"),
+    r = subprocess.run([sys.executable, "-m", "mpsflow.cli", "run", str(cases_dir / "pier_dambreak_3d.toml"),
                         "--out", str(out), "--steps", "0", "--spacing", "0.04"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["steps"] == 0 and s["particles"]["fluid"] > 0
-    assert f"{s['particles']['fluid']:,} fluid" in r.stdout
-    assert not (out / "vtk").exists() or not any((out / "vtk").iterdir())
+    assert f"{s['particles']['fluid']:,} fluid" in r.stdout and f"dt = {s['dt']:g} s, 0 steps" in r.stdout
+    assert f"sound speed {s['scheme']['sound_speed']:.4g} m/s" in r.stdout
+    root = ET.parse(out / "particles.pvd").getroot()
+    files = {d.get("part"): d.get("file") for d in root.findall("./Collection/DataSet")}
+    assert files == {"0": "vtk/particles_00000.vtu", "1": "geometry/solids.vtu"}
+    assert read_vtu(out / files["0"])["Points"].shape == (s["particles"]["total"], 3)
+    assert (out / files["1"]).stat().st_size > 0
+    assert not (out / "probes.csv").exists() and not (out / "checkpoints").exists()
+
+
+def test_an_out_that_cannot_be_made_is_one_line(cases_dir, tmp_path, capsys):
+    """--out under a file or where no folder can be made: one line naming it, exit 3, no traceback."""
+    (tmp_path / "file").write_text("x")
+    for out in (tmp_path / "file" / "sub", "/proc/mpsflow-test"):
+        rc = main(["run", str(cases_dir / "hydrostatic_2d.toml"), "--out", str(out), "--steps", "1", "--no-progress"])
+        err = capsys.readouterr().err.strip()
+        assert rc == 3 and err.count("\n") == 0 and str(out) in err and "choose another --out" in err, err
+
+
+def test_plot_of_no_run_writes_nothing(cases_dir, tmp_path, capsys):
+    """mpsflow plot on a folder that is no run fails before writing; on a run with nothing to plot
+    (its frames removed) it says so and exits 2."""
+    missing = tmp_path / "MISSING"
+    assert main(["plot", str(missing)]) == 2
+    assert not missing.exists()
+    out = tmp_path / "r"
+    assert main(["run", str(cases_dir / "hydrostatic_2d.toml"), "--out", str(out), "--steps", "0", "--no-progress"]) == 0
+    (out / "particles.pvd").unlink()
+    capsys.readouterr()
+    assert main(["plot", str(out)]) == 2
+    assert "nothing to plot" in capsys.readouterr().err
+    assert not (out / "figures").exists()
+
+
+def test_an_unknown_key_gets_the_nearest_name(cases_dir, tmp_path, capsys):
+    assert main(["run", str(cases_dir / "hydrostatic_2d.toml"), "--out", str(tmp_path / "x"),
+                 "--set", "method.sound_sped=3"]) == 2
+    assert "did you mean 'sound_speed'?" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
 
 
 def test_existing_output_folder_is_not_overwritten(cases_dir, tmp_path):

@@ -84,6 +84,9 @@ def prepare(out: Path, overwrite: bool, kind: str = "run") -> Path:
                 shutil.rmtree(entry)
             else:
                 os.remove(entry)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:  # a parent that is a file, a read-only or special file system
+        raise RunError(f"{out}: cannot create the output folder ({e.strerror}); choose another --out") from None
     write_marker(out, kind)
     return out

@@ -235,16 +235,24 @@ def plot_run(out, figdir=None) -> list[Path]:
     """Make every figure the run's outputs allow; returns the files written."""
     from .config import load_case
 
+    from .config import CaseError
+
     out = Path(out)
     figdir = Path(figdir) if figdir else out / "figures"
+    case = load_case(out / "case.toml")  # before anything is written: a folder that is no run fails here
+    kinds = [(out / "probes.csv").exists(),
+             case.bend.get("enabled") and (out / "centreline_profiles.csv").exists(),
+             not case.bend.get("enabled") and (out / "particles.pvd").exists()]
+    if not any(kinds):
+        raise CaseError(f"{out}: nothing to plot (no probes.csv, centreline_profiles.csv or particles.pvd); run "
+                        "the case with --steps or --end-time above 0 first")
     figdir.mkdir(parents=True, exist_ok=True)
-    case = load_case(out / "case.toml")
     made = []
-    if (out / "probes.csv").exists():
+    if kinds[0]:
         made += plot_probes(out, figdir, case)
-    if case.bend.get("enabled") and (out / "centreline_profiles.csv").exists():
+    if kinds[1]:
         made += plot_bend(out, figdir, case)
-    elif not case.bend.get("enabled") and (out / "particles.pvd").exists():
+    elif kinds[2]:
         made += plot_snapshots(out, figdir, case)
     return made  # the run's own files (summary.json included) are left as the run wrote them
 
