@@ -43,7 +43,11 @@ VARIANTS = {
     "sound_speed20_bulk1": ['method.sound_speed=20.0', 'method.bulk_viscosity=1.0'],
     "c20+bv0.3+g0.003+wnc+mbs": ['method.sound_speed=20.0', 'method.bulk_viscosity=0.3', 'method.gamma=0.003',
                                  'method.divergence="wall_normal_corrected"', 'method.source="mixed_bulk_surface"'],
+    "loads": ['method.scheme="loads"'],
+    "loads+ds": ['method.scheme="loads"', "method.dynamic_stabilisation=true"],
 }
+#: Every variant but the 'loads' ones is the paper's scheme with its keys on top ('loads' is the default).
+VARIANTS = {k: (v if k.startswith("loads") else ['method.scheme="paper"', *v]) for k, v in VARIANTS.items()}
 
 PROBE = """
 import json, sys

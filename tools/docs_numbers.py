@@ -29,6 +29,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 REPORT = ROOT / "docs" / "validation" / "report.json"
+PAPER_REPORT = ROOT / "docs" / "validation" / "schemes" / "paper" / "report.json"
 
 
 def _load(path: Path) -> dict:
@@ -97,16 +98,25 @@ def readme_status() -> str:
 
 
 def readme_trust() -> str:
-    """The README's short table: each check of the committed quick report and its verdict."""
+    """The README's short table: each check of the committed quick report (the default scheme's) and
+    its verdict, beside the paper's scheme's report (``docs/validation/schemes/paper/``)."""
     rep = _load(REPORT)
-    out = [f"| check (`mpsflow validate --{rep['mode']}`, {rep['started'][:10]}, scheme `{rep.get('scheme') or 'paper'}`) | verdict |",
-           "|---|---|"]
-    for c in rep["checks"]:
+    other = _load(PAPER_REPORT) if PAPER_REPORT.exists() else None
+
+    def verdict(c):
+        if c is None:
+            return "—"
         judged = [m for m in c["metrics"] if m["passed"] is not None]
         failed = sum(not m["passed"] for m in judged)
-        verdict = {True: "agrees", False: f"does not agree ({failed} of {len(judged)} measures off)",
-                   None: "reported"}[c["passed"]]
-        out.append(f"| {c['title']} | {verdict} |")
+        return {True: "agrees", False: f"does not agree ({failed} of {len(judged)} measures off)",
+                None: "reported"}[c["passed"]]
+
+    head = f"| check (`mpsflow validate --{rep['mode']}`, {rep['started'][:10]}) | scheme `{rep.get('scheme') or 'paper'}` |"
+    out = [head + (f" scheme `{other.get('scheme') or 'paper'}` ({other['started'][:10]}) |" if other else ""),
+           "|---|---|" + ("---|" if other else "")]
+    theirs = {c["name"]: c for c in other["checks"]} if other else {}
+    for c in rep["checks"]:
+        out.append(f"| {c['title']} | {verdict(c)} |" + (f" {verdict(theirs.get(c['name']))} |" if other else ""))
     return "\n".join(out)
 
 

@@ -151,6 +151,14 @@ VARIANTS = {
     "paper-noclip": ["method.clip_negative_pressure=false"],
     "paper-nocollision": ["method.collision=false"],
 }
+#: Every variant above is the paper's scheme with its keys on top; 'loads' is the default scheme as shipped.
+VARIANTS = {k: ['method.scheme="paper"', *v] for k, v in VARIANTS.items()}
+VARIANTS["loads"] = ['method.scheme="loads"']
+#: Variants of the default scheme's constants (docs/method.md eq. 55: (K_C, K_B)), set in the worker.
+SOUND_VARIANTS = {"loads-kb3": (12.0, 3.0), "loads-kb10": (12.0, 10.0), "loads-kb1": (12.0, 1.0),
+                  "loads-kb3+ds": (12.0, 3.0)}
+VARIANTS.update({v: ['method.scheme="loads"'] for v in SOUND_VARIANTS})
+VARIANTS["loads-kb3+ds"] = ['method.scheme="loads"', "method.dynamic_stabilisation=true"]
 WINDOW = 0.01  # [s] the noise measure's moving mean (10 ms at lab scale)
 LOBOVSKY_DIVISIONS = 60  # l0 = H/60, the quick report's spacing
 T_STAR_END = 7.0
@@ -316,25 +324,27 @@ def _probe_series(case, names, t_end: float):
     return out, np.array(t), np.array(p)
 
 
-def _dambreak_3d(variant: str) -> dict:
+def _dambreak_3d(variant: str, spacing: float | None = None, span: float | None = None) -> dict:
     """cases/dambreak_3d.toml at a coarse spacing to t = 1 s, the end-wall probe every step: its noise
     from the time it is wet (p̄ first above a tenth of its largest value), the impact included, and
     after the first impact (from 1 t* later: the noise target), and its largest value."""
     from mpsflow.config import load_case
     from mpsflow.signals import pressure_noise, wet_from
 
-    case = load_case(ROOT / "cases" / "dambreak_3d.toml", spacing=DAMBREAK_3D_SPACING, overrides=VARIANTS[variant])
+    spacing = spacing or DAMBREAK_3D_SPACING
+    case = load_case(ROOT / "cases" / "dambreak_3d.toml", spacing=spacing, overrides=VARIANTS[variant])
     out, t, p = _probe_series(case, ("p_end_wall",), 1.0)
     if p is None:
         return out
     p = p[:, 0]
-    np.savez_compressed(RUNS / f"dambreak_3d_{variant.replace('+', '_')}.npz", t=t, p=p)
+    tag = "" if spacing == DAMBREAK_3D_SPACING else f"{spacing * 1000:g}mm_"
+    np.savez_compressed(RUNS / f"dambreak_3d_{tag}{variant.replace('+', '_')}.npz", t=t, p=p)
     t0 = wet_from(t, p, WINDOW)
     nz = pressure_noise(t, p, WINDOW, t0=t0)
     up = case.dim - 1
     H = case.fluid[0]["max"][up] - case.fluid[0]["min"][up]  # the column's height
     t1 = t0 + DAMBREAK_3D_IMPACT * math.sqrt(H / 9.81)  # the first impact's end (as Lobovský's)
-    after = pressure_noise(t, p, WINDOW, t0=t1)
+    after = pressure_noise(t, p, WINDOW, t0=t1, t1=None if span is None else t1 + span)
     return {**out, "wet_from_s": t0, "noise": nz["noise"], "level_pa": nz["level"], "peak_pa": float(p.max()),
             "impact_end_s": t1, "noise_after_impact": after["noise"], "level_after_impact_pa": after["level"],
             **_alternation(t, p, t0)}
@@ -487,7 +497,9 @@ TASKS = {"lobovsky": _lobovsky, "push": _push, "still": _still, "still_square": 
          "dambreak_3d": _dambreak_3d, "bend": _bend,
          "bend_8s": lambda v: _bend(v, BEND_END_LONG, "bend_8s"), "stability_a60": lambda v: _stability(v, 60),
          "stability_a90": lambda v: _stability(v, 90), "radius": _radius,
-         **{f"ensemble{e:+g}": (lambda v, e=e: _lobovsky(v, gate_speed=1.0 + e)) for e in ENSEMBLE}}
+         **{f"ensemble{e:+g}": (lambda v, e=e: _lobovsky(v, gate_speed=1.0 + e)) for e in ENSEMBLE},
+         **{f"ensemble_h600{e:+g}": (lambda v, e=e: _lobovsky(v, 600, 60, gate_speed=1.0 + e)) for e in ENSEMBLE},
+         "dambreak_3d_15": lambda v: _dambreak_3d(v, 0.015, 0.3)}
 
 
 def _job(task: str, variant: str) -> tuple[str, str, dict]:
@@ -495,6 +507,10 @@ def _job(task: str, variant: str) -> tuple[str, str, dict]:
     import numba
 
     numba.set_num_threads(1)
+    if variant in SOUND_VARIANTS:
+        from mpsflow import config
+
+        config.SOUND["loads"] = SOUND_VARIANTS[variant]
     t0 = time.perf_counter()
     res = TASKS[task](variant)
     res["wall_s"] = time.perf_counter() - t0
@@ -535,6 +551,54 @@ def _ensembles(results: dict) -> dict:
     return out
 
 
+#: The default scheme's candidates (docs/method.md, *The scheme for loads*): the measured bundle with
+#: lab constants and the scale-free variants of eq. (55), (K_C, K_B) as SOUND_VARIANTS says.
+CANDIDATES = ("c20+bv0.3+g0.003+wnc", "loads-kb3", "loads-kb10", "loads-kb1", "loads-kb3+ds")
+
+
+def _default_candidates(results: dict) -> list[str]:
+    """The table the default was chosen by (rule: stable everywhere, the 3D noise, the push)."""
+    def stable(tasks, v):
+        runs = [results.get(t, {}).get(v) for t in tasks]
+        done = [r for r in runs if r is not None]
+        ok = sum(r["status"] == "done" for r in done)
+        return f"{ok} / {len(done)}" + ("" if len(done) == len(tasks) else f" (of {len(tasks)})")
+
+    h300 = ["lobovsky", *(f"ensemble{e:+g}" for e in ENSEMBLE)]
+    h600 = ["front_h600_60", *(f"ensemble_h600{e:+g}" for e in ENSEMBLE)]
+    rows = []
+    for v in CANDIDATES:
+        if not any(v in results.get(t, {}) for t in h300):
+            continue
+        def get(task, *keys):
+            r = results.get(task, {}).get(v)
+            for k in keys:
+                r = None if r is None else r.get(k)
+            return r
+
+        def cell(task):
+            r = results.get(task, {}).get(v)
+            return "—" if r is None else ("done" if r["status"] == "done" else "**unstable**")
+
+        push = get("push", "push")
+        nz = get("dambreak_3d_15", "noise_after_impact")
+        consts = SOUND_VARIANTS.get(v)
+        rows.append(f"| `{v}` | {'lab: c = 20 m/s, ν_b = 0.3 m²/s' if consts is None else f'K_C = {consts[0]:g}, K_B = {consts[1]:g}'} "
+                    f"| {stable(h300, v)} | {stable(h600, v)} | {cell('stability_a60')} | {cell('stability_a90')} | "
+                    + ("—" if push is None else f"{100 * push['30']:+.1f} / {100 * push['60']:+.1f} %") + " | "
+                    + ("—" if nz is None else f"{nz:.3f}") + " |")
+    if not rows:
+        return []
+    return ["## The default scheme's candidates", "",
+            "The rule (docs/method.md, *The scheme for loads*): stable in every run below, the push within 2 % "
+            "at a/30 and a/60, the 3D end-wall noise after the impact ≤ 0.05 (`cases/dambreak_3d.toml` at "
+            "l0 = 1.5 cm, every step, the 0.3 s after the first impact: task `dambreak_3d_15`). Lobovský's "
+            "ensembles: the case's gate and six members with the gate 0.1–0.3 % faster (H = 0.3 m at H/60 to "
+            "t* = 7, H = 0.6 m at H/60 to t* = 4); the 2D dam break at a/60 and a/90 to T = 8 with dt ∝ l0.", "",
+            "| variant | constants (eq. 55) | H = 0.3 m ensemble stable | H = 0.6 m ensemble stable | a/60 | a/90 | "
+            "push a/30 / a/60 | 3D noise after impact |", "|---|---|---|---|---|---|---|---|", *rows, ""]
+
+
 def write_doc(results: dict) -> None:
     DOC.mkdir(parents=True, exist_ok=True)
     (DOC / "remedies.json").write_text(json.dumps(results, indent=1) + "\n")
@@ -563,6 +627,7 @@ def write_doc(results: dict) -> None:
              "(1 t* after the arrival) to the end; the target is ≤ 0.05. Peaks: the largest "
              "value within 1 t* of the arrival against the 100-run 2.5–97.5 % band "
              "(0 = 2.5 %, 1 = 97.5 %).", ""]
+    lines += _default_candidates(results)
     lob = results.get("lobovsky", {})
     if lob:
         any_ = next(iter(lob.values()))
