@@ -62,5 +62,5 @@ def test_gpu_check_dry_run_in_the_simulator(tmp_path):
     env = dict(os.environ, OUT=str(tmp_path), GPU_CHECK_DRY="1", PATH=f"{Path(sys.executable).parent}:{os.environ['PATH']}")
     r = subprocess.run(["bash", str(SCRIPT)], env=env, capture_output=True, text=True, timeout=1500)
     doc = json.loads((tmp_path / "gpu_check.json").read_text())
-    assert doc["parity"]["parsed"] == len(ALL) == 23, r.stdout[-2000:] + (tmp_path / "parity.log").read_text()[-3000:]
+    assert doc["parity"]["parsed"] == len(ALL) == 25, r.stdout[-2000:] + (tmp_path / "parity.log").read_text()[-3000:]
     assert r.returncode == 0 and doc["parity"]["ok"] == len(ALL), r.stdout[-3000:]

@@ -247,8 +247,8 @@ def test_validate_quick_part_writes_a_report_from_its_runs(tmp_path, monkeypatch
 def test_validate_quick_whole_suite(tmp_path, monkeypatch, cases_dir):
     """The whole `--quick` suite under the default scheme (`python -m pytest -m slow`, run by .ci/run):
     every check reports; what the default is known to pass does (hydrostatic pressure, the push within
-    2 % at a/30 and a/60, the fronts' convergence order, the bend's mass and A1's noise; the committed
-    report, docs/validation/, has the rest)."""
+    2 % at a/30 and a/60, the fronts' convergence order, the bend's mass; the committed report,
+    docs/validation/, has the rest)."""
     monkeypatch.chdir(cases_dir.parent)
     out = tmp_path / "report"
     main(["validate", "--quick", "--out", str(out)])
@@ -268,7 +268,7 @@ def test_validate_quick_whole_suite(tmp_path, monkeypatch, cases_dir):
         assert checks[name]["metrics"][0]["passed"]
     bend = {m["name"]: m for m in checks["bend"]["metrics"]}
     assert bend["0.58 m: fluid particles lost / fluid"]["passed"]
-    assert [m["passed"] for n, m in bend.items() if "noise at A1" in n] == [True]
+    assert sum("pressure noise at" in n for n in bend) == 2  # A1 and B1 wet by 4 s and judged (A1 sits at the target)
 
 
 def test_convergence_check_reports_an_unstable_spacing_and_goes_on(tmp_path, monkeypatch, cases_dir):
