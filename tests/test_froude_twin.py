@@ -44,7 +44,7 @@ def _dimensionless(tmp_path, scale: float, scheme: str):
 @pytest.mark.parametrize("scheme", ["loads", "paper"])
 def test_a_froude_scaled_copy_gives_the_same_dimensionless_answer(tmp_path, scheme):
     """The end-wall pressure p/(rho g a) and the back-wall level h/a against t sqrt(g/a) agree
-    within 1 % RMS of their range (the issue's rule) under the default scheme and the paper's; the
+    within 1 % RMS of their range (the target) under the default scheme and the paper's; the
     default's sound speed and bulk viscosity follow the scale (c × 8, nu_b × 512). Break-checked:
     with the lab-scale sound speed and bulk viscosity of the old bundle (c = 20 m/s, nu_b = 0.3 m²/s
     at both scales) the pressure differs by about a sixth of its range."""

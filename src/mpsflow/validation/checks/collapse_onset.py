@@ -37,7 +37,7 @@ def collapse_onset(suite) -> dict:
         metrics.append(metric(f"mean x-acceleration at t = {r['t_later'] * 1e3:.0f} ms ÷ its t = 0+ value − 1, "
                               f"l0 = a/{n:g}", r["mean_later"][0] / r["mean_exact"][0] - 1.0, ""))
     # the push after the start (docs/method.md, "The push after the start"): this report's scheme, the
-    # corrected divergence of the PPE source (eqs. 26, 27), judged at the spacings, and the cure
+    # corrected divergence of the PPE source (eqs. 26, 27), judged at the target's spacings, and the cure
     # that keeps still water (eqs. 44, 45), reported; each on top of the report's own settings
     own = ("the paper's scheme" if suite.scheme == "paper" and not suite.method else
            "this report's settings (" + ", ".join(([f"method.scheme = {suite.scheme!r}"] if suite.scheme != "paper"
