@@ -51,7 +51,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", default=str(HERE / "results" / "commit_ab.json"))
     a = ap.parse_args()
-    from mpsflow.run import git_commit, machine_info
+    from mpsflow.runner import git_commit, machine_info
 
     with tempfile.TemporaryDirectory() as tmp:
         tree = Path(tmp) / "base"

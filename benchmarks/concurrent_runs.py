@@ -51,7 +51,7 @@ def child(a) -> None:
 
     from mpsflow import threads
     from mpsflow.config import load_case
-    from mpsflow.run import make_simulation
+    from mpsflow.runner import make_simulation
 
     sim = make_simulation(load_case(a.case, spacing=a.spacing), device="cpu")
     for _ in range(a.warmup):
@@ -107,7 +107,7 @@ def main() -> None:
     if a.child:
         child(a)
         return
-    from mpsflow.run import git_commit, machine_info
+    from mpsflow.runner import git_commit, machine_info
 
     configs = a.configs.split(",")
     single = {c: [] for c in configs}

@@ -42,7 +42,7 @@ def main() -> None:
 
     os.environ["MPSFLOW_SHARE_THREADS"] = "0"
     from mpsflow.config import load_case
-    from mpsflow.run import git_commit, machine_info, run_case
+    from mpsflow.runner import git_commit, machine_info, run_case
 
     def once(mode: str, out: Path) -> float:
         case = load_case(ROOT / a.case)

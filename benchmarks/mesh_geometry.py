@@ -33,7 +33,7 @@ def main() -> None:
 
     from mpsflow.config import load_case
     from mpsflow.geometry import build_particles
-    from mpsflow.run import git_commit, machine_info
+    from mpsflow.runner import git_commit, machine_info
 
     times = {k: [] for k in CASES}
     counts = {}

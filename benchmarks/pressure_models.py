@@ -78,7 +78,7 @@ def main() -> None:
     a = ap.parse_args()
     chosen = {v: VARIANTS[v] for v in VARIANTS if v == "paper" or v in a.variants.split(",")}
     sys.path.insert(0, str(ROOT / "src"))
-    from mpsflow.run import git_commit, machine_info
+    from mpsflow.runner import git_commit, machine_info
 
     for sets in chosen.values():  # compile every variant once (Numba's cache), untimed
         run(a.case, 1, 1, a.threads, sets)

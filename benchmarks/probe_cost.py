@@ -26,7 +26,7 @@ def measure(case_path: str, spacing: float | None, warmup: int, steps: int) -> d
 
     from mpsflow.config import load_case
     from mpsflow.probes import Probes
-    from mpsflow.run import make_simulation
+    from mpsflow.runner import make_simulation
 
     case = load_case(case_path, spacing=spacing)
     sim = make_simulation(case, device="cpu", precision="float64")
@@ -59,7 +59,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--json", default=str(HERE / "results" / "probe_cost.json"))
     a = ap.parse_args()
-    from mpsflow.run import git_commit, machine_info
+    from mpsflow.runner import git_commit, machine_info
 
     r = measure(a.case, a.spacing, a.warmup, a.steps)
     r.update(date=time.strftime("%Y-%m-%d"), commit=git_commit(), machine=machine_info(),

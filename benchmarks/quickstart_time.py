@@ -36,7 +36,7 @@ def main() -> None:
         subprocess.run(cmd, cwd=ROOT, check=True)
     wall = time.perf_counter() - t0
     from mpsflow.config import load_case
-    from mpsflow.run import git_commit, machine_info
+    from mpsflow.runner import git_commit, machine_info
 
     summary = json.loads((ROOT / a.out / "summary.json").read_text())
     case = load_case(ROOT / a.out / "case.toml")

@@ -31,7 +31,7 @@ def main() -> None:
     import igl
     import trimesh
 
-    from mpsflow.run import git_commit, machine_info
+    from mpsflow.runner import git_commit, machine_info
 
     rng = np.random.default_rng(0)
     rows = []

@@ -118,7 +118,7 @@ def main():
     from mpsflow import backend_cpu as k
     from mpsflow.config import load_case
     from mpsflow.pressure import solve_pcg
-    from mpsflow.run import machine_info, make_simulation
+    from mpsflow.runner import machine_info, make_simulation
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--case", default=str(HERE.parent / "cases" / "dambreak_3d.toml"))

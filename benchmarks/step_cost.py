@@ -52,7 +52,7 @@ def main() -> None:
     if a.child:
         print(json.dumps(measure(a.case, a.warmup, a.steps, a.spacing, a.set)))
         return
-    from mpsflow.run import git_commit, machine_info
+    from mpsflow.runner import git_commit, machine_info
 
     def child(t, sets):
         env = dict(os.environ, NUMBA_NUM_THREADS=str(t))

@@ -3,8 +3,9 @@ virtual environment, as a new user runs it: the install, then the suite.
 
     python benchmarks/suite_time.py [--json benchmarks/results/suite_time.json]
 
-Clones HEAD into a temporary folder, makes a venv there, runs the command verbatim (its pytest
-tally read from the last line) and records both times, for the README (tools/docs_numbers.py).
+Clones HEAD into a temporary folder, makes a venv there, runs the command verbatim with a cold
+Numba cache of its own (its pytest tally read from the last line) and records both times, for the
+README (tools/docs_numbers.py).
 """
 
 from __future__ import annotations
@@ -36,13 +37,14 @@ def main() -> None:
     command = readme_test_command()
     install, _, test = command.partition(" && ")
     sys.path.insert(0, str(ROOT / "src"))
-    from mpsflow.run import git_commit, machine_info
+    from mpsflow.runner import git_commit, machine_info
 
     with tempfile.TemporaryDirectory() as tmp:
         clone = Path(tmp) / "clone"
         subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
         subprocess.run([sys.executable, "-m", "venv", str(Path(tmp) / "venv")], check=True)
-        env_cmd = f"source {tmp}/venv/bin/activate && cd {clone} && "
+        # a cold kernel cache of its own, as a new user's first run has
+        env_cmd = f"source {tmp}/venv/bin/activate && export NUMBA_CACHE_DIR={tmp}/numba && cd {clone} && "
         times = {}
         for name, cmd in (("install", install), ("tests", test)):
             t0 = time.perf_counter()
@@ -56,7 +58,7 @@ def main() -> None:
     doc = {"benchmark": "suite_time", "command": "python benchmarks/suite_time.py " + " ".join(sys.argv[1:]),
            "readme_command": command, "date": time.strftime("%Y-%m-%d"), "commit": git_commit(),
            "machine": machine_info(), "install_seconds": times["install"], "test_seconds": times["tests"],
-           "tally": tally, "exit_code": r.returncode}
+           "tally": tally, "exit_code": r.returncode, "numba_cache": "cold (a folder of its own)"}
     Path(a.json).write_text(json.dumps(doc, indent=2) + "\n")
     print(f"install {times['install']:.0f} s, tests {times['tests'] / 60:.1f} minutes ({tally}); wrote {a.json}")
 

@@ -46,7 +46,7 @@ def main() -> None:
     a = ap.parse_args()
     from mpsflow.config import load_case
     from mpsflow.output import ZLIB_LEVEL, write_particles_vtu
-    from mpsflow.run import git_commit, machine_info, make_simulation
+    from mpsflow.runner import git_commit, machine_info, make_simulation
 
     case = load_case(ROOT / "cases" / "dambreak_3d.toml")
     sim = make_simulation(case)

@@ -50,7 +50,7 @@ def test_geometry_walls_complete_no_fluid_in_walls(cases_dir):
     assert p.pos[2, ~fl].max() < case.bend["reservoir_height"]
     # complete layers: the number density of every fluid particle away from the free surface
     # equals n0 of the lattice (walls and dummies fill its neighbourhood exactly)
-    from mpsflow.run import make_simulation
+    from mpsflow.runner import make_simulation
 
     sim = make_simulation(case)
     n0 = lattice_constants(3, l0, 2.1 * l0, 2.1 * l0).n0
@@ -127,6 +127,7 @@ def _csv(path):
     return lines[0].split(","), np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
 
 
+@pytest.mark.physics
 def test_water_runs_down_the_channel_and_a_resume_keeps_every_output(cases_dir, tmp_path):
     """The 0.58 m case at l0 = 0.1 m to t = 1.5 s (450 steps): the fluid is conserved (active +
     lost = start), the front runs down the first reach (past x = 4 m: the gauge there and a

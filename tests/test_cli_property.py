@@ -15,7 +15,10 @@ from hypothesis import strategies as st
 
 from mpsflow.cli import main
 
-from conftest import TINY_CASE as CASE
+from conftest import TINY_CASE
+
+# the tiny still tank to t = 0.02 s (10 steps): each example's run is short, every path still taken
+CASE = TINY_CASE.replace("end_time = 1.0", "end_time = 0.02")
 
 
 # (search, replacement) pairs a user might get wrong; None keeps the case as it is
@@ -28,7 +31,7 @@ MUTATIONS = [
     ("spacing = 0.02", "spacing = 1e-5"),  # far more particles than memory allows
     ("dt = 0.002", "dt = 0.5"),
     ("dt = 0.002", "dt = nan"),
-    ("end_time = 1.0", "end_time = -1"),
+    ("end_time = 0.02", "end_time = -1"),
     ("inner_max = [0.3, 0.3]", "inner_max = [0.3]"),
     ("inner_max = [0.3, 0.3]", "inner_max = [0.01, 0.3]"),
     ("max = [0.2, 0.12]", "max = [0.5, 0.12]"),

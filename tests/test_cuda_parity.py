@@ -19,12 +19,37 @@ import numba.cuda  # noqa: F401  (numba-cuda is in the test extra: a missing one
 HELPER = Path(__file__).parent / "helpers" / "cuda_parity.py"
 
 
-def _run(*args, env_extra=None):
+pytestmark = pytest.mark.cudasim  # a tier of its own: `python -m pytest -m cudasim` (CI runs it)
+
+#: every check below that runs in the simulator's default configuration: one process runs them all
+#: (one import, one compilation), the first time a test asks for one of them
+BATCH = [
+    (2, 3), (3, 3),
+    *[(d, 3, "float64", s) for d, s in [(2, "mg_cg"), (3, "mg_cg"), (2, "mg_cg:v_cycle"), (2, "mg_cg+mirror"),
+                                         (3, "mg_cg+cdiv+mem"), (2, "mg_cg+kg+shift"), (2, "mg_cg+mirror+cwall"),
+                                         (2, "mg_cg+mirror+call")]],
+    *[(2, 3, "float64", f"mg_cg+moving+{v}") for v in ("diff+ds", "wn+comp", "wnc", "wn+bulk", "loads", "dry",
+                                                        "bulk+proj")],
+    (2, 3, "float64", "mg_cg+bulk+proj+kg"), (2, 1), (2, 2, "float32"), ("coincident",), ("transfers",), ("probes",),
+]
+_batch: dict = {}
+
+
+def _subprocess(argv, env_extra=None) -> list[str]:
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", **(env_extra or {}))
-    r = subprocess.run([sys.executable, str(HELPER), *map(str, args)], env=env,
-                       capture_output=True, text=True, timeout=900)
+    r = subprocess.run([sys.executable, str(HELPER), *argv], env=env, capture_output=True, text=True, timeout=1800)
     assert r.returncode == 0, r.stderr[-3000:]
-    return json.loads(r.stdout.strip().splitlines()[-1])
+    return r.stdout.strip().splitlines()
+
+
+def _run(*args, env_extra=None):
+    if env_extra is None and args in BATCH:
+        if not _batch:
+            for line in _subprocess(["batch", json.dumps([list(map(str, a)) for a in BATCH])]):
+                d = json.loads(line)
+                _batch[tuple(d["spec"])] = d["result"]
+        return _batch[tuple(map(str, args))]
+    return json.loads(_subprocess(list(map(str, args)), env_extra)[-1])
 
 
 @pytest.mark.parametrize("dim,steps", [(2, 3), (3, 3)])

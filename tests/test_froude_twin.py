@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mpsflow.config import load_case
-from mpsflow.run import run_case
+from mpsflow.runner import run_case
 
 from conftest import CASES
 

@@ -351,7 +351,7 @@ def test_frames_written_in_the_background_are_the_run_thread_s_files(tmp_path):
     import filecmp
 
     from mpsflow import output
-    from mpsflow.run import run_case
+    from mpsflow.runner import run_case
 
     runs = {}
     for bg in (False, True):

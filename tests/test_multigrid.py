@@ -11,7 +11,7 @@ from mpsflow.multigrid import CellMultigrid
 from mpsflow.operators import INNER
 from mpsflow.particles import FLUID
 from mpsflow.pressure import solve_pcg, solve_pcg_preconditioned
-from mpsflow.run import make_simulation
+from mpsflow.runner import make_simulation
 
 from test_operators import _matrix
 from test_operators import ppe_state as _ppe_state

@@ -7,7 +7,7 @@ from scipy.spatial import cKDTree
 from mpsflow import backend_cpu as k
 from mpsflow.config import load_case
 from mpsflow.particles import DUMMY, GHOST
-from mpsflow.run import make_simulation
+from mpsflow.runner import make_simulation
 from conftest import CASES
 
 

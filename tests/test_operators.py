@@ -11,7 +11,7 @@ from mpsflow.operators import INNER, SURFACE
 from mpsflow.lattice import lattice_constants
 from mpsflow.particles import FLUID, kernel_weight
 from mpsflow.pressure import solve_pcg
-from mpsflow.run import make_simulation
+from mpsflow.runner import make_simulation
 from conftest import CASES
 
 

@@ -10,7 +10,7 @@ from mpsflow import validate as V
 from mpsflow.cli import main
 from mpsflow.config import load_case
 from mpsflow.geometry import build_particles
-from mpsflow.run import make_simulation
+from mpsflow.runner import make_simulation
 
 from conftest import CASES, TINY_CASE
 
@@ -71,7 +71,7 @@ class _Stop(Exception):
 def test_validate_full_reaches_every_check_with_its_settings(tmp_path, monkeypatch):
     """Every check of the full mode starts: its settings are there and its first case loads and
     builds at the full spacing (the run itself is stopped before it steps)."""
-    import mpsflow.run
+    import mpsflow.runner
     import mpsflow.validation.analysis
 
     seen = {}
@@ -79,7 +79,7 @@ def test_validate_full_reaches_every_check_with_its_settings(tmp_path, monkeypat
     def stop(*a, **k):
         raise _Stop
 
-    for mod, name in ((mpsflow.run, "make_simulation"), (mpsflow.run, "run_case"),
+    for mod, name in ((mpsflow.runner, "make_simulation"), (mpsflow.runner, "run_case"),
                       (mpsflow.validation.analysis, "column_onset_run"), (mpsflow.validation.analysis, "hydrostatic_run")):
         monkeypatch.setattr(mod, name, stop)
     real_case = V.Suite.case

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mpsflow.config import load_case as load_default
-from mpsflow.run import make_simulation
+from mpsflow.runner import make_simulation
 from mpsflow.validation import (ColumnOnset, column_onset_run, dambreak_front_history, hydrostatic_run,
                                koshizuka_oka, martin_moyce, rms_relative_error)
 
@@ -178,7 +178,7 @@ def test_the_corrected_divergence_keeps_the_collapse_push(cases_dir):
 def test_the_corrected_divergence_at_the_walls_keeps_the_push_and_the_still_tank(cases_dir):
     """method.divergence = 'corrected_walls' ((26) at the wall particles only, the paper's γ): the
     push at 8 ms within 2 % at a/30 (measured −1.5 %; the paper's −5.3 %; at a/60 −8.3 % against
-    −15.9 %, docs/pressure/remedies.md), and the shipped still tank (close-packed, where
+    −15.9 %, docs/notes/pressure/remedies.md), and the shipped still tank (close-packed, where
     'corrected' blows up within 16 steps) stays hydrostatic within 3 % with every particle within
     0.5 l0 (measured 1.55 %, 0.40 l0; with γ = 0 it drifts: 8.3 %)."""
     from mpsflow.validation.analysis import hydrostatic_run
@@ -200,11 +200,12 @@ def _push(cases_dir, divisions, ov):
 PUSH_CURE = ['method.divergence="corrected_all"', 'method.source="mixed_bulk"']
 
 
+@pytest.mark.physics
 def test_the_push_cure_with_the_bulk_source_keeps_the_push_and_the_still_tank(cases_dir):
     """method.divergence = 'corrected_all' with method.source = 'mixed_bulk' (eqs. 44, 45): the push
     at 8 ms within 2 % at a/30 (measured +0.4 %, the paper's −5.3 %), and the shipped
     still tank (close-packed) within 3 % of hydrostatic with every particle within 0.5 l0 (measured
-    2.0 %, 0.41 l0; docs/pressure/remedies.md, variant call+mb)."""
+    2.0 %, 0.41 l0; docs/notes/pressure/remedies.md, variant call+mb)."""
     rel, r = _push(cases_dir, 30, PUSH_CURE)
     still = hydrostatic_run(load_case(cases_dir / "hydrostatic_2d.toml", overrides=PUSH_CURE))
     print(f"push {rel:+.4f}; still tank error {still['error']:.4f}, displacement {still['displacement'].max():.2f} l0")
@@ -219,12 +220,13 @@ def test_the_push_cure_with_the_bulk_source_keeps_the_push_and_the_still_tank(ca
     assert all(abs(fine) < abs(h) for h in halves)
 
 
+@pytest.mark.physics
 def test_the_wall_normal_divergence_keeps_most_of_the_push_and_the_still_tank(cases_dir):
     """method.divergence = 'wall_normal' (eq. 48: no slip of the water along a wall read as
     compression): the push at 8 ms within 2 % at a/30 (measured +0.5 %, the paper's −5.3 %), at a/60
     less than a third of the paper's deficit (measured −4.9 % against −15.9 %), and the shipped
     still tank within 3 % of hydrostatic with every particle within 0.5 l0 (measured 1.03 %,
-    0.39 l0; docs/pressure/remedies.md, variant wn)."""
+    0.39 l0; docs/notes/pressure/remedies.md, variant wn)."""
     ov = ['method.divergence="wall_normal"']
     rel, r = _push(cases_dir, 30, ov)
     fine, _ = _push(cases_dir, 60, ov)
@@ -240,6 +242,7 @@ def test_the_wall_normal_divergence_keeps_most_of_the_push_and_the_still_tank(ca
 WALL_NORMAL_CURE = ['method.divergence="wall_normal_corrected"', 'method.source="mixed_bulk_surface"']
 
 
+@pytest.mark.physics
 def test_the_bulk_surface_source_keeps_a_3d_still_tank_still(cases_dir):
     """method.source = 'mixed_bulk_surface' (docs/method.md eq. 50) with the wall-normal corrected
     divergence: a 3D still tank (close-packed, 0.1 m square, 0.08 m deep, l0 = 1 cm) keeps every
@@ -266,7 +269,7 @@ def test_the_push_within_two_percent_at_a30_and_a60(cases_dir):
     velocity along its normal) and method.source = 'mixed_bulk_surface' (eq. 50): measured +1.4 %
     and +0.8 %, as with 'mixed_bulk' (eq. 45) (corrected_all + mixed_bulk: +0.4 % and -2.5 %;
     wall_normal + mixed_bulk: +2.4 % and +2.1 %; the paper's -5.3 % and -15.9 %;
-    docs/pressure/remedies.md); the shipped still tank within 3 % of hydrostatic and 0.5 l0
+    docs/notes/pressure/remedies.md); the shipped still tank within 3 % of hydrostatic and 0.5 l0
     (measured 0.35 %, 0.39 l0; with eq. 45 0.48 %, 0.47 l0)."""
     rel, r = _push(cases_dir, 30, WALL_NORMAL_CURE)
     fine, _ = _push(cases_dir, 60, WALL_NORMAL_CURE)
@@ -280,9 +283,10 @@ def test_the_push_within_two_percent_at_a30_and_a60(cases_dir):
 QUIET = ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", "method.gamma=0.003"]
 
 
+@pytest.mark.physics
 def test_the_quiet_bundle_meets_the_push_with_the_wall_normal_divergence(cases_dir):
     """The small compressibility with its bulk viscosity and γ = 0.003 (docs/method.md eqs. 51, 52;
-    the quietest bundle of docs/pressure/remedies.md) leaves the push at 8 ms short at a/60
+    the quietest bundle of docs/notes/pressure/remedies.md) leaves the push at 8 ms short at a/60
     (measured −5.1 %); with method.divergence = 'wall_normal_corrected' (eq. 49) it is within
     the 2 % target at a/30 and a/60 (measured +0.0 % and +0.6 %), with the shipped still tank
     within 3 % of hydrostatic and 0.5 l0 (measured 1.13 %, 0.39 l0). Either half of (49) does it

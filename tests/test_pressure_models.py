@@ -18,7 +18,7 @@ from mpsflow.config import CaseError
 from paper_scheme import load_case, validate
 from mpsflow.operators import INNER
 from mpsflow.particles import FLUID
-from mpsflow.run import make_simulation
+from mpsflow.runner import make_simulation
 from mpsflow.signals import moving_mean, pressure_noise, wet_from
 from conftest import CASES
 
@@ -217,7 +217,7 @@ def test_the_projected_start_gives_the_released_column_its_push_under_the_sound_
     t = 0+ value with the t = 0 pressure projected (eq. 53). From the plain t = 0 solve it is
     about 6 % short and stays so, since under (51) the pressure remembers the start: asserted
     too, as the measured reason for the option."""
-    from mpsflow.run import check_stability
+    from mpsflow.runner import check_stability
     from mpsflow.validation.analysis import column_onset_run
 
     case = load_case(CASES / "dambreak_2d.toml", spacing=0.15 / 20,
@@ -370,7 +370,7 @@ def test_run_summary_reports_the_noise(tmp_path):
     """mpsflow run: summary.json carries each pressure probe's noise (eq. 36) from its wet time."""
     import json
 
-    from mpsflow.run import run_case
+    from mpsflow.runner import run_case
 
     case = load_case(CASES / "hydrostatic_2d.toml", overrides=["time.probe_interval=0.001", "time.noise_window=0.01"])
     run_case(case, tmp_path / "out", end_time=0.06, progress=False, log=lambda *_: None)

@@ -118,7 +118,7 @@ def test_particle_inside_a_wall_is_taken_out(cases_dir):
     """A fluid particle pushed into the dummy layers of the floor is flagged lost (type 3)."""
     from mpsflow.config import load_case
     from mpsflow.particles import FLUID, GHOST
-    from mpsflow.run import make_simulation
+    from mpsflow.runner import make_simulation
 
     case = load_case(cases_dir / "hydrostatic_2d.toml")
     sim = make_simulation(case)
@@ -145,7 +145,7 @@ def test_ppe_not_converged_stops_the_run(cases_dir, tmp_path):
 def test_unstable_speed_message_names_the_remedies(cases_dir):
     """A speed blow-up under the paper's gradient: the message says what to change (docs/method.md)."""
     from mpsflow.config import load_case
-    from mpsflow.run import Unstable, check_stability, make_simulation
+    from mpsflow.runner import Unstable, check_stability, make_simulation
     from mpsflow.timestep import StepStats
 
     sim = make_simulation(load_case(cases_dir / "hydrostatic_2d.toml"))
@@ -161,7 +161,7 @@ def test_cg_breakdown_returns_unconverged_and_stops_the_run(cases_dir):
     from mpsflow import backend_cpu as k
     from mpsflow.config import load_case
     from mpsflow.pressure import solve_pcg
-    from mpsflow.run import Unstable, check_stability, make_simulation
+    from mpsflow.runner import Unstable, check_stability, make_simulation
     from mpsflow.timestep import StepStats
 
     n = 2  # A = diag(1, -1), b = (1, 1): p.Ap = 0 at the first iteration

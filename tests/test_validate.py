@@ -84,7 +84,7 @@ def test_martin_moyce_clocks_tell_one_clock_from_two():
     """The `dambreak_2d` check's reading (`validation.analysis.martin_moyce_clocks`, docs/method.md,
     Martin & Moyce's clock): a run that is Martin & Moyce's own front (a = 2.25 in) and Table 6 both
     0.2 late in T is put back by ΔT = 0.2 by either table, and on that clock both errors vanish; a
-    run whose front alone is 0.3 late needs clocks 0.3 apart (docs/martin_moyce/clocks.md's gap)."""
+    run whose front alone is 0.3 late needs clocks 0.3 apart (docs/notes/martin_moyce/clocks.md's gap)."""
     t2, z2 = martin_moyce(3.5)[2.25]
     tau6, h6 = residual_height_table6()
     T = np.linspace(0.0, 4.5, 901)
@@ -180,6 +180,7 @@ def test_validate_set_reaches_every_case_and_a_checks_own_key_wins(tmp_path, mon
     assert "| filtered, method.gamma=0.0, method.divergence='corrected' (quick" in comparison_markdown([rep, rep], ["a", "b"])
 
 
+@pytest.mark.physics
 def test_validate_quick_part_writes_a_report_from_its_runs(tmp_path, monkeypatch, cases_dir):
     """The CI part of `mpsflow validate --quick`: hydrostatics 2D and Ritter's dry bed, under the
     paper's scheme (the default's thin front is past Ritter's tolerance: its committed report).
@@ -273,7 +274,7 @@ def test_validate_quick_whole_suite(tmp_path, monkeypatch, cases_dir):
 
 def test_convergence_check_reports_an_unstable_spacing_and_goes_on(tmp_path, monkeypatch, cases_dir):
     """A spacing that goes unstable fails its dimension's convergence; the other is still measured."""
-    from mpsflow.run import Unstable
+    from mpsflow.runner import Unstable
     from mpsflow.validate import Suite
 
     monkeypatch.chdir(cases_dir.parent)

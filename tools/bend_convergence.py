@@ -65,7 +65,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
     from mpsflow.config import load_case
-    from mpsflow.run import git_commit, machine_info, run_case
+    from mpsflow.runner import git_commit, machine_info, run_case
 
     results = []
     for l0 in (float(x) for x in a.spacings.split(",")):

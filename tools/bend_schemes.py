@@ -32,7 +32,7 @@ WINDOW = 0.01  # [s] the noise measure's moving mean
 
 def run(scheme: str, spacing: float, end: float) -> Path:
     from mpsflow.config import load_case
-    from mpsflow.run import run_case
+    from mpsflow.runner import run_case
 
     out = RUNS / scheme
     if (out / "summary.json").exists() and json.loads((out / "summary.json").read_text()).get("status") == "done":

@@ -11,7 +11,7 @@ l0 = H / divisions (dt ∝ l0, the case's dt at H / 25) it runs with c = 12 sqrt
   - nu_b = K c l0 with K matched to the H form at the coarsest spacing,
 and measures the bottom probe's decay per period: the logarithmic decrement of the swing over its
 first four maxima. The form whose decrement stays the same as l0 falls is the scale-free one.
-Writes docs/pressure/bulk_scaling.json and prints a table.
+Writes docs/notes/pressure/bulk_scaling.json and prints a table.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from mpsflow.config import SOUND, load_case  # noqa: E402
 from mpsflow.probes import Probes  # noqa: E402
-from mpsflow.run import make_simulation  # noqa: E402
+from mpsflow.runner import make_simulation  # noqa: E402
 
 H = 0.25  # the shipped still tank's depth [m]
 T_END = 0.3  # [s]
@@ -100,7 +100,7 @@ def main(argv=None) -> int:
                   f"period {1e3 * r['period_s']:.1f} ms (4 H / c = {1e3 * 4 * H / c:.1f} ms)", flush=True)
     out = {"command": "python tools/bulk_scaling.py --divisions " + a.divisions, "c": c, "H": H,
            "K_H": K_H, "K_l0": k_l, "rows": rows}
-    (ROOT / "docs" / "pressure" / "bulk_scaling.json").write_text(json.dumps(out, indent=1) + "\n")
+    (ROOT / "docs" / "notes" / "pressure" / "bulk_scaling.json").write_text(json.dumps(out, indent=1) + "\n")
     return 0
 
 

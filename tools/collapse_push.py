@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from mpsflow.config import load_case  # noqa: E402
 from mpsflow.particles import FLUID  # noqa: E402
-from mpsflow.run import check_stability, make_simulation  # noqa: E402
+from mpsflow.runner import check_stability, make_simulation  # noqa: E402
 from mpsflow.validation.analysis import ColumnOnset  # noqa: E402
 
 WIDTH = {"dambreak_2d": 0.15, "dambreak_3d": 0.45}

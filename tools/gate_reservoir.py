@@ -31,7 +31,7 @@ WINDOWS = ((0.0, 0.02), (0.02, 0.05), (0.05, 0.1), (0.1, 0.2), (0.2, 0.3))
 def floor_pressures(variant: str, depth_mm: int, divisions: int, fixed: bool, end: float):
     """Rows (t*, p ÷ hydrostatic at each station) for every step to t* = ``end``; the stations' x."""
     from mpsflow.particles import FLUID
-    from mpsflow.run import make_simulation
+    from mpsflow.runner import make_simulation
     from mpsflow.validation.checks.lobovsky import X_GATE
 
     H = depth_mm / 1000.0

@@ -4,7 +4,7 @@
 
 Runs ``cases/lobovsky_h<depth>_2d.toml`` at l0 = H/n (the gate 3 l0 thick, as ``mpsflow
 validate`` sets it; variants as in ``tools/pressure_remedies.py``) to t* = 0.15 and writes
-docs/lobovsky/start.md: at each t* of ``AT`` the gap under the gate in spacings, the measured
+docs/notes/lobovsky/start.md: at each t* of ``AT`` the gap under the gate in spacings, the measured
 front and the run's (x/H from the gate), and the mean pressure of the fluid within 5 l0 of the
 gate's foot ÷ ρ g H. Nothing is kept but the page: each run takes seconds to a minute.
 """
@@ -30,7 +30,7 @@ FOOT = 5.0  # the foot's pressure: fluid within this many l0 of the gate's foot 
 def start(variant: str, depth_mm: int, divisions: int) -> list[tuple]:
     """Rows (t*, gap / l0, measured x/H, run's x/H, foot pressure ÷ ρgH) at the t* of AT."""
     from mpsflow.particles import FLUID
-    from mpsflow.run import make_simulation
+    from mpsflow.runner import make_simulation
     from mpsflow.validation.analysis import lobovsky_front, surge_front
     from mpsflow.validation.checks.lobovsky import X_GATE
 
@@ -64,7 +64,7 @@ def main(argv=None) -> int:
              "l0 = H/n (the gate 3 l0 thick, lifted at the measured speed from t = 0), read at t* = t √(g/H): the "
              "gap under the gate in spacings (its lower edge's height ÷ l0), the measured front and the run's "
              f"(x/H from the gate's water face), and the mean pressure of the fluid within {FOOT:g} l0 of the "
-             "gate's foot ÷ ρ g H (hydrostatic there: about 1). The lag of `docs/lobovsky/front.md` near the gate "
+             "gate's foot ÷ ρ g H (hydrostatic there: about 1). The lag of `docs/notes/lobovsky/front.md` near the gate "
              "is the difference of the two fronts here.", "",
              "| H | l0 | variant | " + " | ".join(f"t* = {t:g}: gap / l0, x/H measured / run, foot p" for t in AT) + " |",
              "|---|---|---|" + "---|" * len(AT)]
@@ -75,7 +75,7 @@ def main(argv=None) -> int:
             lines.append(f"| {depth / 1000:g} m | H/{n} | {v} | "
                          + " | ".join(f"{g:.1f}; {xm:.3f} / {xs:.3f}; {pf:.2f}" for _, g, xm, xs, pf in rows) + " |")
             print(lines[-1], flush=True)
-    (ROOT / "docs" / "lobovsky" / "start.md").write_text("\n".join(lines) + "\n")
+    (ROOT / "docs" / "notes" / "lobovsky" / "start.md").write_text("\n".join(lines) + "\n")
     return 0
 
 

@@ -1,6 +1,6 @@
 """Where Lobovský's front error lies: the 2D gate-released dam breaks (cases/lobovsky_h*_2d.toml)
 against the measured front, no shift, per variant and spacing — the time lag at given distances
-from the gate and the RMS relative error before and after x/H = 1. Writes docs/lobovsky/front.md
+from the gate and the RMS relative error before and after x/H = 1. Writes docs/notes/lobovsky/front.md
 and front.json; runs are kept in runs/lobovsky_front/ (delete one to rerun it).
 
     python tools/lobovsky_front.py [--variants paper,wn,paper@gatex3,paper@gatenone,paper@dtx0.5]
@@ -24,7 +24,7 @@ sys.path.insert(0, str(ROOT / "src"))
 from pressure_remedies import ENSEMBLE as GATE_SPEEDS, lobovsky_case  # noqa: E402  (one definition for both pages)
 
 RUNS = ROOT / "runs" / "lobovsky_front"
-DOC = ROOT / "docs" / "lobovsky"
+DOC = ROOT / "docs" / "notes" / "lobovsky"
 AT = (0.1, 0.25, 0.5, 1.0, 2.0, 3.0)  # x/H at which the lag is read
 SPLIT = 1.0  # the RMS is split at this x/H
 
@@ -64,7 +64,7 @@ def _modified(mod: str, depth_mm: int, divisions: int) -> tuple[list, float]:
 
 def _run(variant: str, depth_mm: int, divisions: int) -> dict:
     from mpsflow import __version__
-    from mpsflow.run import check_stability, make_simulation
+    from mpsflow.runner import check_stability, make_simulation
     from mpsflow.validation.analysis import gate_dambreak_history, lobovsky_front, rms_relative_error
     from mpsflow.validation.checks.lobovsky import FRONT_FROM, X_GATE
 
@@ -253,14 +253,14 @@ def main(argv=None) -> int:
     (DOC / "front.json").write_text(json.dumps(rows, indent=1))
     lines = ["# Lobovský's front: where its error lies", "",
              "Each row is made by `python tools/lobovsky_front.py --variants VARIANT --divisions n --depths H` (H in "
-             "mm; the run is kept in `runs/lobovsky_front/`, seeded from `docs/lobovsky/front.json` in a fresh "
-             "checkout, and not run again; the page shows every kept run; the numbers: `docs/lobovsky/front.json`). The 2D cases "
+             "mm; the run is kept in `runs/lobovsky_front/`, seeded from `docs/notes/lobovsky/front.json` in a fresh "
+             "checkout, and not run again; the page shows every kept run; the numbers: `docs/notes/lobovsky/front.json`). The 2D cases "
              "`cases/lobovsky_h300_2d.toml` and `cases/lobovsky_h600_2d.toml` at l0 = H/n, the gate 3 l0 thick "
              "and lifted at the measured speed, against the measured front with no shift (t* = t √(g/H), "
              "t = 0 at the gate's first motion). Lag: the run's t* when its front first reaches x/H minus the "
              "measurement's (> 0: late). RMS: the relative error of x/H over the measured points from x/H = 0.1 "
              f"(the `lobovsky` check's measure, the release target ≤ 0.05), split at x/H = {SPLIT:g}. Variants "
-             "as in `docs/pressure/remedies.md` (`wn`: `method.divergence = \"wall_normal\"`, docs/method.md "
+             "as in `docs/notes/pressure/remedies.md` (`wn`: `method.divergence = \"wall_normal\"`, docs/method.md "
              "eq. 48); `@gatex<f>`: the gate lifted f times as fast, the step cut so that it moves at most 0.2 l0 a "
              "step (`--spacing`'s dt otherwise); `@gatethick<k>`: the gate k l0 thick (the case's 3 l0: a wall layer on each face, a dummy layer between); `@gatenone`: no gate, the column released at once at t = 0; `@dtx<f>`: "
              "the case's gate, the step f times `--spacing`'s dt.", "",

@@ -9,7 +9,7 @@ give D V^{n+1} = T D V* on the PPE's inner rows: A the step's own matrix (assemb
 backend), D the divergence (16) of the source (walls at rest), G the step's gradient. An exact
 projection has T = 0; the eigenvalues show what the step does to each divergence mode: in [0, 1)
 it removes part of it, below 0 it overshoots and flips its sign (the mode alternates from step to
-step), below −1 it grows. Writes docs/pressure/projection.md and projection.json.
+step), below −1 it grows. Writes docs/notes/pressure/projection.md and projection.json.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-DOC = ROOT / "docs" / "pressure"
+DOC = ROOT / "docs" / "notes" / "pressure"
 JITTERS = (0.0, 0.1, 0.2)
 GRADIENTS = {"symmetric": "(P_j + P_i), eq. (5), the paper's", "difference": "(P_j − P_i): the linear part of "
              "'minimum' (P_j − P_min)", "corrected": "(P_j − P_i) with C_i, eq. (34)"}
@@ -31,7 +31,7 @@ GRADIENTS = {"symmetric": "(P_j + P_i), eq. (5), the paper's", "difference": "(P
 def _case(jitter: float):
     from mpsflow.config import validate
     from mpsflow.particles import FLUID
-    from mpsflow.run import make_simulation
+    from mpsflow.runner import make_simulation
 
     raw = {"case": {"dimension": 2, "spacing": 0.01}, "time": {"dt": 0.001, "end_time": 0.01},
            "method": {"scheme": "paper", "matrix_precision": "float64"},

@@ -5,7 +5,7 @@
 Each case in cases/ and cases/meshes/ that names no scheme (so it runs the default) is run on the
 CPU, one thread a run, at its own spacing, or at COARSE's where the shipped one is a benchmark
 resolution (stated in the table; none now), to its time.end_time with the stability checks of a run
-(``run.check_stability``). Writes docs/pressure/shipped_stability.json: per case the spacing,
+(``run.check_stability``). Writes docs/notes/pressure/shipped_stability.json: per case the spacing,
 particles, steps, status ('done' or where it went unstable), the largest speed and the wall time.
 """
 
@@ -20,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "docs" / "pressure" / "shipped_stability.json"
+OUT = ROOT / "docs" / "notes" / "pressure" / "shipped_stability.json"
 #: Cases whose shipped spacing is a benchmark's (hundreds of thousands of particles): run at this l0 [m].
 COARSE: dict[str, float] = {}
 #: Cases run elsewhere to their end time under the default: not repeated here.
@@ -44,7 +44,7 @@ def one(path: str) -> dict:
 
     numba.set_num_threads(1)
     from mpsflow.config import load_case
-    from mpsflow.run import check_stability, make_simulation
+    from mpsflow.runner import check_stability, make_simulation
 
     name = Path(path).stem
     case = load_case(path, spacing=COARSE.get(name))

@@ -1,4 +1,8 @@
-"""mpsflow: a fast, validated MPS (Moving Particle Semi-implicit) solver for free-surface flow."""
+"""mpsflow: a fast, validated MPS (Moving Particle Semi-implicit) solver for free-surface flow.
+
+The public API (docs/api.md): :func:`load_case`, :func:`run`, :func:`open_run`, :class:`Run`,
+:class:`Frame`, :class:`CaseError`.
+"""
 
 __version__ = "0.1.0"
 
@@ -37,3 +41,8 @@ def _numba_cache_by_source() -> None:
 
 
 _numba_cache_by_source()
+
+from .api import Frame, Run, load_case, open_run, run  # noqa: E402  (after the cache is placed)
+from .config import CaseError  # noqa: E402
+
+__all__ = ["CaseError", "Frame", "Run", "__version__", "load_case", "open_run", "run"]

@@ -27,7 +27,7 @@ def measure(case_path, device, spacing=None, steps=20, warmup=5, precision="floa
     import numpy as np
 
     from .config import load_case
-    from .run import make_simulation
+    from .runner import make_simulation
 
     case = load_case(case_path, overrides=list(sets), spacing=spacing)
     sim = make_simulation(case, device="cuda" if device == "cuda" else "cpu", precision=precision)
@@ -43,7 +43,7 @@ def measure(case_path, device, spacing=None, steps=20, warmup=5, precision="floa
         reused += st.neighbour_list_reused
     wall = time.perf_counter() - t0
     n = sim.particles.n
-    from .run import cpu_model
+    from .runner import cpu_model
 
     hw = getattr(sim.backend, "device_name", None) or cpu_model()
     return {"device": device, "hardware": hw, "threads": numba.get_num_threads() if device != "cuda" else None,
@@ -121,7 +121,7 @@ def add_arguments(ap):
 def run_bench(args) -> int:
     from .backends import cuda_available
     from .config import CaseError, load_case
-    from .run import git_commit, machine_info
+    from .runner import git_commit, machine_info
 
     try:
         if args.steps < 1 or args.warmup < 0:

@@ -123,7 +123,7 @@ def check_device(device, precision) -> None:
 
 
 def _run(args) -> int:
-    from .run import Interrupted, RunError, Unstable, run_case
+    from .runner import Interrupted, RunError, Unstable, run_case
 
     overrides = list(args.set)
     if args.output_interval is not None:

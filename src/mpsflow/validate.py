@@ -30,7 +30,7 @@ from .validation.suite import MODE_TIME, MODES, Suite, _cases_dir, metric  # noq
 def run_validate(args) -> int:
     import numba
 
-    from .run import RunError, prepare_out_dir
+    from .runner import RunError, prepare_out_dir
 
     from .cli import check_threads
     from .config import CaseError
@@ -133,7 +133,7 @@ def check_method_settings(settings, scheme: str = DEFAULT_SCHEME) -> tuple[str, 
 
 def run_compare(args) -> int:
     """``--compare DIR ...``: the reports in those folders side by side, ``OUT/report.md``; no check runs."""
-    from .run import RunError, prepare_out_dir
+    from .runner import RunError, prepare_out_dir
     from .validation.report import comparison_markdown
 
     reps = []

@@ -15,7 +15,7 @@ from mpsflow import backend_cuda
 from mpsflow.backend_cuda import TPB, block_max_shared, block_sum_shared
 from mpsflow.config import validate
 from mpsflow.particles import FLUID
-from mpsflow.run import make_simulation
+from mpsflow.runner import make_simulation
 
 
 def tiny_case(dim: int, solver: str = "jacobi_cg"):
@@ -124,10 +124,24 @@ def main():
                 else compare(args[0], steps, *args[1:])
             print(json.dumps({"line": name} | d), flush=True)
         return
-    dim, steps = int(sys.argv[1]), int(sys.argv[2])
-    precision = sys.argv[3] if len(sys.argv) > 3 else "float64"
-    solver = sys.argv[4] if len(sys.argv) > 4 else "jacobi_cg"
-    print(json.dumps(compare(dim, steps, precision, solver)))
+    if sys.argv[1] == "batch":  # the suite's specs in one process (one import, one JIT): a JSON list of argv lists
+        for spec in json.loads(sys.argv[2]):
+            print(json.dumps({"spec": spec, "result": one(spec)}), flush=True)
+        return
+    print(json.dumps(one(sys.argv[1:])))
+
+
+def one(argv):
+    """The result of one check named as on the command line: a named check, or ``DIM STEPS
+    [PRECISION [SOLVER]]``."""
+    named = {"reductions": check_block_reductions, "coincident": check_coincident, "transfers": check_transfers,
+             "probes": lambda: check_probes(True), "probe_sums": lambda: check_probes(False)}
+    if argv[0] in named:
+        return named[argv[0]]()
+    dim, steps = int(argv[0]), int(argv[1])
+    precision = argv[2] if len(argv) > 2 else "float64"
+    solver = argv[3] if len(argv) > 3 else "jacobi_cg"
+    return compare(dim, steps, precision, solver)
 
 
 #: '+proj': the projected start's passes (eq. 53) on both devices are capped at this many; enough to run
@@ -215,7 +229,7 @@ def check_coincident(dim=2, steps=1):
     """Two fluid particles at one position (the second moved onto the first, inside the water):
     the same finite answer on both devices (docs/method.md §4, "Coincident particles")."""
     from mpsflow.backends import make_backend
-    from mpsflow.run import build_particles
+    from mpsflow.runner import build_particles
     from mpsflow.timestep import Simulation
 
     case = tiny_case(dim, "mg_cg")

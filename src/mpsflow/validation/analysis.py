@@ -187,7 +187,7 @@ def column_onset_run(case, t_onset: float, t_later: float | None = None, check=N
     (per fluid particle, frame of the block: x from the wall, y up from the floor) and ``t``; with
     ``t_later``, also the mean acceleration there (``mean_later``, ``t_later``): the exact solution
     is for t = 0+ only, the fluid has moved g t_later² / 2 by then."""
-    from ..run import make_simulation
+    from ..runner import make_simulation
 
     if t_onset < case.time["dt"]:
         raise ValueError(f"t_onset = {t_onset} s is shorter than a step (dt = {case.time['dt']} s)")
@@ -246,7 +246,7 @@ def _started_simulation(case):
     """``case`` on the CPU (float64) with its t = 0 pressure set (``Simulation.initialise_pressure``)
     and nothing stepped: (simulation, the initialisation's statistics)."""
     from ..backends import make_backend
-    from ..run import build_particles
+    from ..runner import build_particles
     from ..timestep import Simulation
 
     particles, domain = build_particles(case)
@@ -326,7 +326,7 @@ def hydrostatic_run(case, t_end: float = 1.0, t_avg: float = 0.1, check=None, de
     and position (``start_position``)
     and the active fluid particles before and after (``fluid_start``, ``fluid_end``; ``lost``
     those taken out)."""
-    from ..run import make_simulation
+    from ..runner import make_simulation
 
     sim = make_simulation(case, device, precision)
     p0 = sim.fetch()  # on the CPU the live arrays: what is needed of t = 0 is copied now

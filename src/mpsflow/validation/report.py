@@ -10,11 +10,11 @@ import re
 
 from .. import __version__
 from ..config import DEFAULT_SCHEME
-from ..run import git_commit
+from ..runner import git_commit
 from .suite import Suite
 
 def report_dict(suite: Suite, started: str, wall: float, complete: bool, threads: int) -> dict:
-    from ..run import machine_info
+    from ..runner import machine_info
 
     recs = suite.records
     return {"mpsflow": __version__, "commit": git_commit(), "mode": suite.mode, "started": started, "wall_time_s": wall,

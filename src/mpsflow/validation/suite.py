@@ -51,12 +51,14 @@ PAPER_BEND = {
 
 
 def _cases_dir() -> Path:
-    """The shipped case files: ``./cases`` (the repository root), else ``cases/`` of the source tree."""
-    for c in (Path.cwd() / "cases", Path(__file__).resolve().parents[3] / "cases"):
+    """The shipped case files the checks run: ``mpsflow/cases`` of an installed package (the wheel
+    carries them), else ``cases/`` of the source tree; never a ``cases/`` of the working folder."""
+    package = Path(__file__).resolve().parents[1]
+    for c in (package / "cases", package.parents[1] / "cases"):
         if (c / "dambreak_2d.toml").exists():
             return c
-    raise FileNotFoundError("the case files (cases/*.toml) were not found in ./cases: run mpsflow validate from "
-                            "the repository root")
+    raise FileNotFoundError(f"the shipped case files (cases/*.toml) are missing from {package / 'cases'}: "
+                            "reinstall mpsflow (pip install .)")
 
 
 def plain_log_ticks(ax, ticks) -> None:
@@ -135,7 +137,7 @@ class Suite:
     def dambreak(self, name: str, a: float, divisions: int, T_end: float, dt_power: int = 1):
         """(T, Z, h/H0) of the dam break ``name`` at l0 = a / divisions, to T = t sqrt(2g/a).
         ``dt_power`` 2: below the case's spacing dt shrinks like l0² (instead of l0)."""
-        from ..run import check_stability, make_simulation
+        from ..runner import check_stability, make_simulation
         from .analysis import dambreak_history
 
         case = self.case(name, spacing=a / divisions)
@@ -168,7 +170,7 @@ class Suite:
     def run_check(self, name: str) -> dict:
         fn = self.check_function(name)
         from ..config import CaseError
-        from ..run import Unstable
+        from ..runner import Unstable
 
         t0 = time.perf_counter()
         try:

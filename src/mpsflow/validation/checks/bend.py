@@ -15,7 +15,7 @@ NOISE_WINDOW = 0.01  # [s] the noise measure's moving mean
 
 def bend(suite) -> dict:
     from ...plot import _read_csv, plot_maxima_comparison, plot_run, probe_maxima
-    from ...run import run_case
+    from ...runner import run_case
     from ...signals import pressure_noise, wet_from
 
     s = suite.settings["bend"]

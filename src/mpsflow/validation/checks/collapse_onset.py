@@ -11,7 +11,7 @@ from ..suite import metric, plain_log_ticks
 
 def collapse_onset(suite) -> dict:
     from ...plot import _plt
-    from ...run import check_stability
+    from ...runner import check_stability
     from ..analysis import column_onset_run
 
     s = suite.settings["collapse_onset"]

@@ -9,7 +9,7 @@ from ..suite import metric, plain_log_ticks
 
 def convergence(suite) -> dict:
     from ...plot import _plt
-    from ...run import Unstable
+    from ...runner import Unstable
     from ..analysis import martin_moyce, martin_moyce_shift, rms_relative_error, self_convergence
 
     s = suite.settings["convergence"]

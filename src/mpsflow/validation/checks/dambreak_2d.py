@@ -45,7 +45,7 @@ def dambreak_2d(suite) -> dict:
         metrics.append(metric(f"front RMS relative error vs Martin & Moyce a = {w:g} in, on their clock (T ≤ 3)",
                               clocks["front"][w], "", MM_CLOCK_TOLERANCE,
                               reference="martin_moyce_1952_surge_front_pysph.csv"))
-    # Table 6 is judged on the release clock (docs/martin_moyce/clocks.md: refined runs want no shift);
+    # Table 6 is judged on the release clock (docs/notes/martin_moyce/clocks.md: refined runs want no shift);
     # the fronts stay on Martin & Moyce's clock.
     metrics.append(metric("residual column RMS relative error vs Martin & Moyce Table 6 (n² = 2), unshifted "
                           "(released at t = 0)", clocks["column_unshifted"], "", MM_CLOCK_TOLERANCE,
@@ -59,7 +59,7 @@ def dambreak_2d(suite) -> dict:
                           reference="martin_moyce_1952_tables_universe_status.csv (MM2_table6)"))
     # Which clock each table would want of this run (reported): the shift that fits the front
     # alone against the one that fits the residual column alone. Martin & Moyce's footnote puts the
-    # front's; whether Table 6 shares that origin is what the two numbers test (docs/martin_moyce/clocks.md).
+    # front's; whether Table 6 shares that origin is what the two numbers test (docs/notes/martin_moyce/clocks.md).
     for w in mm:
         d, e = clocks["front_fit"][w]
         metrics += [metric(f"the shift ΔT that fits the front alone to Martin & Moyce a = {w:g} in (T ≤ 3; reported)", d,
@@ -109,7 +109,7 @@ def dambreak_2d(suite) -> dict:
                      "by the shift ΔT (docs/method.md eq. 25), and the fronts are judged there; the residual column "
                      "(Table 6, the n² = 2 column; the jax-sph height series is the square column and is no longer "
                      "used) is judged unshifted, on the release clock, which refined runs want "
-                     "(docs/martin_moyce/clocks.md); the other clock's errors stay as reported lines. Koshizuka & Oka's time origin is "
+                     "(docs/notes/martin_moyce/clocks.md); the other clock's errors stay as reported lines. Koshizuka & Oka's time origin is "
                      "not documented either; their comparison is unshifted, as before, with its old tolerance. "
                      "Reported beside them, the shift that fits the front alone and the one that fits the residual "
                      "column alone (docs/method.md, Martin & Moyce's clock): where the two differ, one clock cannot "

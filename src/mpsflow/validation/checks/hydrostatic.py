@@ -9,7 +9,7 @@ from ..suite import metric
 
 def hydrostatic(suite, dim: int) -> dict:
     from ...plot import _plt
-    from ...run import check_stability
+    from ...runner import check_stability
     from ..analysis import hydrostatic_run
 
     s = suite.settings["hydrostatic"]

@@ -29,7 +29,7 @@ NOISE_WINDOW = 0.01
 
 def _run(suite, depth: str, l0: float, t_star_end: float):
     """(t*, x/H, probe t*, probes) of ``cases/lobovsky_<depth>_2d.toml`` at l0 (gate 3 l0 thick)."""
-    from ...run import check_stability, make_simulation
+    from ...runner import check_stability, make_simulation
     from ..analysis import gate_dambreak_history
 
     name = f"lobovsky_{depth}_2d"

@@ -13,7 +13,7 @@ def ritter(suite) -> dict:
     from ...plot import _plt
     from ...probes import Probes
     from ...refdata import load
-    from ...run import check_stability, make_simulation
+    from ...runner import check_stability, make_simulation
     from ..analysis import ritter_depth, ritter_position_of_depth, surge_front
 
     s = suite.settings["ritter"]
