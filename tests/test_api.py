@@ -13,10 +13,11 @@ import mpsflow
 from conftest import CASES, ROOT, TINY_CASE
 
 PAGE = ROOT / "docs" / "api.md"
+GUIDE = ROOT / "docs" / "guide.md"
 
 
-def page_examples() -> list[str]:
-    return re.findall(r"```python\n(.*?)```", PAGE.read_text(), flags=re.S)
+def page_examples(page=PAGE) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)
 
 
 def test_the_api_pages_examples_run(tmp_path, monkeypatch, capsys):
@@ -88,3 +89,16 @@ def test_bad_input_raises_the_clis_one_line(tmp_path):
     with pytest.raises(mpsflow.CaseError, match=r"\[steps\]"):
         mpsflow.run(case, tmp_path / "r", steps=-1)
     assert not (tmp_path / "r").exists()
+
+
+def test_the_user_guides_python_example_runs(tmp_path, monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    (blocks,) = page_examples(GUIDE)
+    (tmp_path / "cases").symlink_to(CASES)
+    monkeypatch.chdir(tmp_path)
+    namespace = {}
+    exec(compile(blocks, str(GUIDE), "exec"), namespace)
+    run = namespace["run"]
+    assert run.summary["status"] == "finished" and len(run.probes) > 5

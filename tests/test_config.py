@@ -151,3 +151,17 @@ def test_numba_cache_is_keyed_on_every_source_file(tmp_path):
     with open(copy / "operators.py", "a") as f:
         f.write("# changed\n")
     assert mpsflow.source_digest(copy) != mpsflow.source_digest()
+
+
+def test_every_tier_names_a_key_and_a_choice_that_exist():
+    """config.STATUS and CHOICE_STATUS (the tiers of docs/case-format.md) name only keys and
+    choices of the schema, and only the three tiers."""
+    from mpsflow.config import CHOICE_STATUS, SCHEMA, STATUS
+
+    tiers = {"recommended", "option", "diagnostic"}
+    for dotted, tier in STATUS.items():
+        section, key = dotted.split(".")
+        assert key in SCHEMA[section] and tier in tiers, dotted
+    for dotted, by_choice in CHOICE_STATUS.items():
+        section, key = dotted.split(".")
+        assert set(by_choice) <= set(SCHEMA[section][key].choices) and set(by_choice.values()) <= tiers, dotted

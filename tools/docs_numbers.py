@@ -132,7 +132,9 @@ def readme_quickstart() -> str:
 def readme_suite() -> str:
     q = _load(RESULTS / "suite_time.json")
     return (f"The second command installs in {q['install_seconds']:.0f} s and runs the suite in "
-            f"{q['test_seconds'] / 60:.1f} minutes ({q['tally']}) from a clean clone in a fresh venv on "
+            f"{q['test_seconds'] / 60:.1f} minutes ({q['tally']}) from a clean clone in a fresh venv"
+            + (", the first run's kernel compilation included," if q.get("numba_cache", "").startswith("cold") else "")
+            + " on "
             f"{q['machine']['cpus']} cores ({q['machine']['cpu']}; `python benchmarks/suite_time.py`, "
             f"{q['date']}, commit {q['commit']}).")
 

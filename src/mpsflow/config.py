@@ -198,6 +198,46 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
 }
 
+#: Each method option's tier, shown in docs/case-format.md: 'recommended' (what the default scheme
+#: runs, or what a user sets for their own case), 'option' (a documented use: a scheme, a shipped
+#: case, the user guide), 'diagnostic' (kept to measure against: a solver or storage to compare
+#: with, or a model the research notes measured and found superseded; not for production runs).
+#: A key not named here is 'recommended'; a choice not named in CHOICE_STATUS has its key's tier.
+STATUS = {
+    "method.re_number_density": "option", "method.re_laplacian": "option", "method.surface_low": "option",
+    "method.surface_high": "option", "method.surface_alpha": "option", "method.pressure_gradient": "option",
+    "method.free_surface": "option", "method.divergence": "option", "method.source": "option",
+    "method.laplacian": "option", "method.shifting": "option", "method.shifting_coefficient": "option",
+    "method.shifting_cap": "option", "method.dynamic_stabilisation": "option", "method.ds_distance": "option",
+    "method.repulsion_memory": "option", "method.sound_speed": "option", "method.bulk_viscosity": "option",
+    "method.initial_pressure": "option", "method.dry_walls": "option", "method.gamma": "option",
+    "method.multigrid_particle_level": "option", "method.matrix_precision": "option",
+    "method.max_iterations": "option", "method.clip_negative_pressure": "diagnostic",
+    "method.collision": "diagnostic", "method.collision_distance": "option", "method.restitution": "option",
+    "method.courant_max": "option", "method.courant_limit": "option", "method.reorder_interval": "diagnostic",
+}
+CHOICE_STATUS = {
+    "method.scheme": {"loads": "recommended", "paper": "recommended", "shifted": "option", "filtered": "option"},
+    "method.pressure_gradient": {"symmetric": "recommended", "corrected": "diagnostic"},
+    "method.divergence": {"wall_normal_corrected": "recommended", "paper": "recommended",
+                          "corrected": "diagnostic", "corrected_walls": "diagnostic", "corrected_all": "diagnostic"},
+    "method.source": {"mixed": "recommended", "mixed_bulk": "diagnostic"},
+    "method.laplacian": {"paper": "recommended"},
+    "method.shifting": {"none": "recommended"},
+    "method.solver": {"jacobi_cg": "diagnostic", "cg": "diagnostic"},
+    "method.multigrid_particle_level": {"additive": "recommended"},
+    "method.matrix_precision": {"float32": "recommended", "float64": "diagnostic"},
+    "method.free_surface": {"particles": "recommended"},
+    "method.initial_pressure": {"ppe": "recommended"},
+    "method.dry_walls": {"grounded": "recommended"},
+}
+
+
+def status_of(dotted: str) -> str:
+    """The tier of a key (:data:`STATUS`)."""
+    return STATUS.get(dotted, "recommended")
+
+
 # Arrays of tables: [[fluid]], [[obstacle]], [[solid]], [[pressure_probe]], [[level_gauge]].
 TABLE_SCHEMA: dict[str, dict[str, Key]] = {
     "fluid": {
@@ -772,10 +812,19 @@ def dumps_toml(data: dict) -> str:
 
 
 def describe_schema() -> str:
-    """Markdown table of every key and its default (used for docs/case-format.md)."""
-    rows = ["| key | default | meaning |", "|---|---|---|"]
+    """Markdown table of every key, its default and its tier (used for docs/case-format.md)."""
+    rows = ["| key | default | tier | meaning |", "|---|---|---|---|"]
     for name, schema in list(SCHEMA.items()) + [(f"[{t}]", s) for t, s in TABLE_SCHEMA.items()]:
         for k, key in schema.items():
+            dotted = f"{name}.{k}"
             default = "required" if key.default is REQUIRED else ("derived" if key.default is None else repr(key.default))
-            rows.append(f"| `{name}.{k}` | {default} | {key.doc} |")
+            tier = status_of(dotted)
+            by_choice = CHOICE_STATUS.get(dotted)
+            if by_choice:
+                tiers = {}
+                for c in key.choices:
+                    tiers.setdefault(by_choice.get(c, tier), []).append(repr(c))
+                tier = "; ".join(f"{t}: {', '.join(cs)}" for t, cs in sorted(
+                    tiers.items(), key=lambda kv: ("recommended", "option", "diagnostic").index(kv[0])))
+            rows.append(f"| `{dotted}` | {default} | {tier} | {key.doc} |")
     return "\n".join(rows)
