@@ -26,8 +26,8 @@ pytestmark = pytest.mark.cudasim  # a tier of its own: `python -m pytest -m cuda
 BATCH = [
     (2, 3), (3, 3),
     *[(d, 3, "float64", s) for d, s in [(2, "mg_cg"), (3, "mg_cg"), (2, "mg_cg:v_cycle"), (2, "mg_cg+mirror"),
-                                         (3, "mg_cg+cdiv+mem"), (2, "mg_cg+kg+shift"), (2, "mg_cg+mirror+cwall"),
-                                         (2, "mg_cg+mirror+call")]],
+                                         (3, "mg_cg+wnc+mem"), (2, "mg_cg+kg+shift"), (2, "mg_cg+mirror+wnc"),
+                                         (2, "mg_cg+mirror+wnc+mb")]],
     *[(2, 3, "float64", f"mg_cg+moving+{v}") for v in ("diff+ds", "wn+comp", "wnc", "wn+bulk", "loads", "dry",
                                                         "bulk+proj")],
     (2, 3, "float64", "mg_cg+bulk+proj+kg"), (2, 1), (2, 2, "float32"), ("coincident",), ("transfers",), ("probes",),
@@ -64,16 +64,15 @@ def test_cuda_simulator_matches_cpu_float64(dim, steps):
 
 
 @pytest.mark.parametrize("dim,solver", [(2, "mg_cg"), (3, "mg_cg"), (2, "mg_cg:v_cycle"), (2, "mg_cg+mirror"),
-                                        (3, "mg_cg+cdiv+mem"), (2, "mg_cg+kg+shift"),
-                                        (2, "mg_cg+mirror+cwall"), (2, "mg_cg+mirror+call")])
+                                        (3, "mg_cg+wnc+mem"), (2, "mg_cg+kg+shift"),
+                                        (2, "mg_cg+mirror+wnc"), (2, "mg_cg+mirror+wnc+mb")])
 def test_cuda_simulator_multigrid_matches_cpu(dim, solver):
     """method.solver = 'mg_cg' (the default; additive particle level, and the V-cycle): the same
     multigrid (backend_cuda.CudaMgKernels) as on the CPU (backend_cpu.MgKernels) — the same
     iteration counts, the same pressure. '+mirror': method.free_surface = 'mirror' (the surface
-    particles' pressure solved), the same surface flags. '+cdiv': method.divergence = 'corrected'
-    (the corrective matrix's 3x3 inverse on both devices); '+cwall': the same at the wall particles
-    only (method.divergence = 'corrected_walls'); '+call': method.divergence = 'corrected_all' with
-    method.source = 'mixed_bulk' (eqs. 44, 45); '+mem': method.repulsion_memory = 0.8
+    particles' pressure solved), the same surface flags. '+wnc': method.divergence = 'wall_normal_corrected'
+    (eq. 49: the corrective matrix's 3x3 inverse on both devices) with the source (50); '+mb' with
+    the source (45) instead; '+mem': method.repulsion_memory = 0.8
     (eq. 41: the filtered pressure kept per particle, reordered with it). '+kg+shift': Khayyer & Gotoh's HS
     divergence, ECS source, HL Laplacian and corrected gradient with method.shifting = 'fickian'
     (the particles shifted after the correction); 3D in benchmarks/gpu_check.sh's list, which the
@@ -109,7 +108,7 @@ def test_cuda_simulator_moving_walls_match_cpu():
 @pytest.mark.parametrize("variant", ["wn+comp", "wnc", "wn+bulk", "loads"])
 def test_cuda_simulator_wall_normal_divergence_on_moving_walls_matches_cpu(variant):
     """method.divergence = 'wall_normal' (docs/method.md eqs. 46-48) and 'wall_normal_corrected'
-    with method.source = 'mixed_bulk_surface' (eqs. 49, 50; 'mixed_bulk', eq. 45, is the '+call'
+    with method.source = 'mixed_bulk_surface' (eqs. 49, 50; 'mixed_bulk', eq. 45, is the '+mb'
     case above) on CUDA, the first with the PPE's compressibility term (method.sound_speed, eq. 51), the third with it and
     the bulk viscosity (eq. 52, the remembered pressure relaxed on the device): the normals found on the host,
     uploaded and reordered with the particles; the gate lifted through the water and the swinging

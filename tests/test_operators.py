@@ -503,43 +503,6 @@ def test_the_bulk_viscosity_takes_the_remembered_pressure():
     np.testing.assert_allclose(p.pressure_memory, before + w * (solved - before), rtol=1e-12, atol=1e-12)
 
 
-def test_the_all_neighbour_corrected_divergence_against_its_definition():
-    """method.divergence = 'corrected_all': at a fluid particle the divergence of eq. (44) (the
-    corrective matrix and the sum over every neighbour, the walls at their own velocity), at a wall
-    particle (26) over the fluid neighbours — against both written out here; the fallback to (16)
-    where the neighbours do not span the space (the smallest eigenvalue of C⁻¹ below 0.1/D)."""
-    from mpsflow.operators import weight
-    from mpsflow.particles import WALL
-
-    sim = _sliding_block_state()
-    s, p, pm = sim.state, sim.particles, sim.params
-    b_paper = s.b.copy()
-    pm.divergence_form = 4
-    sim.assemble_pressure_equation()
-    d, r, near = _pairs(sim)
-    vel = s.vel_star[:pm.dim]
-    dv = vel[:, None, :] - vel[:, :, None]
-    w = np.vectorize(lambda x: weight(x, pm.re_n))(r) * near
-    density = pm.gamma * pm.rho / pm.dt ** 2 * (p.number_density - pm.consts.n0) / pm.consts.n0
-    rows = (s.bc == INNER) & (p.free_surface == 0)
-    checked = {FLUID: 0, WALL: 0}
-    for i in np.flatnonzero(rows & ((p.ptype == FLUID) | (p.ptype == WALL))):
-        js = near[i] if p.ptype[i] == FLUID else near[i] & (p.ptype == FLUID)
-        f = w[i, js] / r[i, js] ** 2
-        B = (d[:, i, js] * f) @ d[:, i, js].T / pm.consts.n0
-        paper_div = pm.d_over_n0 * (np.einsum("kj,kj->j", dv[:, i, near[i]], d[:, i, near[i]]) * w[i, near[i]]
-                                    / r[i, near[i]] ** 2).sum()
-        if np.linalg.eigvalsh(B).min() < 0.1 / pm.dim:
-            div = paper_div
-        else:
-            div = (np.einsum("kj,kj->j", dv[:, i, js], np.linalg.solve(B, d[:, i, js])) * f).sum() / pm.consts.n0
-            checked[p.ptype[i]] += 1
-        expect = -(1.0 - pm.gamma) * pm.rho / pm.dt * div + density[i]
-        assert s.b[i] == pytest.approx(expect, rel=1e-9, abs=1e-9 * np.abs(b_paper[rows]).max()), i
-    assert checked[FLUID] > 50 and checked[WALL] > 10
-    assert np.abs(s.b[rows] - b_paper[rows]).max() > 1e-3 * np.abs(b_paper[rows]).max()  # it differs from (16)
-
-
 def _wall_normal_state(form: int):
     """The sliding block's state with its wall normals (docs/method.md eqs. 46, 47), its PPE
     assembled with ``divergence_form`` = ``form``: (sim, the paper's source b, r_ij, |r_ij|, the

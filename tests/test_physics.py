@@ -162,62 +162,9 @@ def test_run_is_deterministic(cases_dir):
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
 
 
-def test_the_corrected_divergence_keeps_the_collapse_push(cases_dir):
-    """With method.divergence = 'corrected' (docs/method.md eqs. 26, 27) and γ = 0
-    the column's mean horizontal acceleration at 8 ms is within 2 % of the exact t = 0+ value at
-    a/30 (the paper's scheme: 5 % low). a/60 is in the validation report (collapse_onset)."""
-    case = load_case(cases_dir / "dambreak_2d.toml", spacing=0.15 / 30,
-                     overrides=['method.divergence="corrected"', "method.gamma=0.0"])
-    r = column_onset_run(case, 0.002, 0.008)
-    rel = r["mean_later"][0] / r["mean_exact"][0] - 1.0
-    print(f"mean a_x at 8 ms: {rel:+.4f} of the exact t = 0+ value")
-    assert abs(rel) <= 0.02
-    assert r["error"] <= 0.01  # the start is still right
-
-
-def test_the_corrected_divergence_at_the_walls_keeps_the_push_and_the_still_tank(cases_dir):
-    """method.divergence = 'corrected_walls' ((26) at the wall particles only, the paper's γ): the
-    push at 8 ms within 2 % at a/30 (measured −1.5 %; the paper's −5.3 %; at a/60 −8.3 % against
-    −15.9 %, docs/notes/pressure/remedies.md), and the shipped still tank (close-packed, where
-    'corrected' blows up within 16 steps) stays hydrostatic within 3 % with every particle within
-    0.5 l0 (measured 1.55 %, 0.40 l0; with γ = 0 it drifts: 8.3 %)."""
-    from mpsflow.validation.analysis import hydrostatic_run
-
-    ov = ['method.divergence="corrected_walls"']
-    r = column_onset_run(load_case(cases_dir / "dambreak_2d.toml", spacing=0.15 / 30, overrides=ov), 0.002, 0.008)
-    rel = r["mean_later"][0] / r["mean_exact"][0] - 1.0
-    still = hydrostatic_run(load_case(cases_dir / "hydrostatic_2d.toml", overrides=ov))
-    print(f"push {rel:+.4f}; still tank error {still['error']:.4f}, displacement {still['displacement'].max():.2f} l0")
-    assert abs(rel) <= 0.02 and r["error"] <= 0.01
-    assert still["error"] <= 0.03 and still["displacement"].max() <= 0.5 and still["lost"] == 0
-
-
 def _push(cases_dir, divisions, ov):
     r = column_onset_run(load_case(cases_dir / "dambreak_2d.toml", spacing=0.15 / divisions, overrides=ov), 0.002, 0.008)
     return r["mean_later"][0] / r["mean_exact"][0] - 1.0, r
-
-
-PUSH_CURE = ['method.divergence="corrected_all"', 'method.source="mixed_bulk"']
-
-
-@pytest.mark.physics
-def test_the_push_cure_with_the_bulk_source_keeps_the_push_and_the_still_tank(cases_dir):
-    """method.divergence = 'corrected_all' with method.source = 'mixed_bulk' (eqs. 44, 45): the push
-    at 8 ms within 2 % at a/30 (measured +0.4 %, the paper's −5.3 %), and the shipped
-    still tank (close-packed) within 3 % of hydrostatic with every particle within 0.5 l0 (measured
-    2.0 %, 0.41 l0; docs/notes/pressure/remedies.md, variant call+mb)."""
-    rel, r = _push(cases_dir, 30, PUSH_CURE)
-    still = hydrostatic_run(load_case(cases_dir / "hydrostatic_2d.toml", overrides=PUSH_CURE))
-    print(f"push {rel:+.4f}; still tank error {still['error']:.4f}, displacement {still['displacement'].max():.2f} l0")
-    assert abs(rel) <= 0.02 and r["error"] <= 0.01
-    assert still["error"] <= 0.03 and still["displacement"].max() <= 0.5 and still["lost"] == 0
-    # at a/60 each half of the cure counts (measured −2.5 %; eq. 44 with the mixed source −7.2 %,
-    # (26) at the walls with eq. 45 −4.3 %), which a/30 alone does not show
-    fine, _ = _push(cases_dir, 60, PUSH_CURE)
-    halves = [_push(cases_dir, 60, ov)[0] for ov in (PUSH_CURE[:1], ['method.divergence="corrected_walls"',
-                                                                      PUSH_CURE[1]])]
-    print(f"push at a/60: {fine:+.4f}; without eq. 45 {halves[0]:+.4f}, without eq. 44 {halves[1]:+.4f}")
-    assert all(abs(fine) < abs(h) for h in halves)
 
 
 @pytest.mark.physics
@@ -267,8 +214,7 @@ def test_the_push_within_two_percent_at_a30_and_a60(cases_dir):
     """The push target: the push at 8 ms within 2 % at a/30 and a/60, with
     method.divergence = 'wall_normal_corrected' (eq. 49: (44) at the fluid, a wall's relative
     velocity along its normal) and method.source = 'mixed_bulk_surface' (eq. 50): measured +1.4 %
-    and +0.8 %, as with 'mixed_bulk' (eq. 45) (corrected_all + mixed_bulk: +0.4 % and -2.5 %;
-    wall_normal + mixed_bulk: +2.4 % and +2.1 %; the paper's -5.3 % and -15.9 %;
+    and +0.8 %, as with 'mixed_bulk' (eq. 45) (wall_normal + mixed_bulk: +2.4 % and +2.1 %; the paper's -5.3 % and -15.9 %;
     docs/notes/pressure/remedies.md); the shipped still tank within 3 % of hydrostatic and 0.5 l0
     (measured 0.35 %, 0.39 l0; with eq. 45 0.48 %, 0.47 l0)."""
     rel, r = _push(cases_dir, 30, WALL_NORMAL_CURE)

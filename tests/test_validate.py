@@ -167,17 +167,17 @@ def test_validate_set_reaches_every_case_and_a_checks_own_key_wins(tmp_path, mon
     from mpsflow.validate import Suite
 
     monkeypatch.chdir(cases_dir.parent)
-    suite = Suite(tmp_path, "quick", scheme="filtered", method=("method.gamma=0.0", "method.divergence='corrected'"))
+    suite = Suite(tmp_path, "quick", scheme="filtered", method=("method.gamma=0.0", "method.divergence='hs'"))
     for name in ("dambreak_2d", "hydrostatic_3d", "lobovsky_h300_2d"):
         m = suite.case(name).data["method"]
-        assert m["gamma"] == 0.0 and m["divergence"] == "corrected" and m["repulsion_memory"] == 0.8  # the scheme's too
+        assert m["gamma"] == 0.0 and m["divergence"] == "hs" and m["repulsion_memory"] == 0.8  # the scheme's too
     assert suite.case("dambreak_2d", overrides=["method.gamma=0.02"]).data["method"]["gamma"] == 0.02
     rep = report_dict(suite, "now", 1.0, True, 1)
-    assert rep["method"] == ["method.gamma=0.0", "method.divergence='corrected'"]
+    assert rep["method"] == ["method.gamma=0.0", "method.divergence='hs'"]
     md = report_markdown(rep)
-    assert "scheme filtered, method.gamma=0.0, method.divergence='corrected';" in md
-    assert "--scheme filtered --set method.gamma=0.0 --set method.divergence='corrected'`" in md
-    assert "| filtered, method.gamma=0.0, method.divergence='corrected' (quick" in comparison_markdown([rep, rep], ["a", "b"])
+    assert "scheme filtered, method.gamma=0.0, method.divergence='hs';" in md
+    assert "--scheme filtered --set method.gamma=0.0 --set method.divergence='hs'`" in md
+    assert "| filtered, method.gamma=0.0, method.divergence='hs' (quick" in comparison_markdown([rep, rep], ["a", "b"])
 
 
 @pytest.mark.physics

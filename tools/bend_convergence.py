@@ -1,12 +1,11 @@
 """The bend's front against the spacing: arrival times and the centreline profile at 3 s.
 
-    python tools/bend_convergence.py [--spacings 0.058,0.0387] [--variants paper,corrected]
+    python tools/bend_convergence.py [--spacings 0.058,0.0387] [--variants paper,wall_normal]
                                      [--end-time 4.0] [--runs runs/bend_convergence]
                                      [--md docs/bend/convergence.md] [--reuse-only]
 
 Runs ``cases/bend/h058.toml`` at each spacing (dt scaled with l0, as ``--spacing`` does) and each
-variant of the method (``paper``: the case as it is; ``corrected``: ``method.divergence =
-"corrected"``, docs/method.md eqs. 26-27, the cure of the collapse's push deficit; ``wall_normal``:
+variant of the method (``paper``: the case as it is; ``wall_normal``:
 ``method.divergence = "wall_normal"``, eq. 48, walls that slide), to the end time,
 each into its own folder under ``--runs`` (a finished run there is reused, a shorter or interrupted one resumed). Measured from each
 run's ``probes.csv``: the front's arrival at the bend wall (probe A1 above 100 Pa) and at the gauge
@@ -23,8 +22,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-VARIANTS = {"paper": [], "corrected": ['method.divergence="corrected"'],
-            "wall_normal": ['method.divergence="wall_normal"']}
+VARIANTS = {"paper": [], "wall_normal": ['method.divergence="wall_normal"']}  # (the corrected divergence's
+# rows in docs/bend/convergence.md were measured before it left the product)
 ISSUE_SPACINGS = (0.058, 0.0387, 0.029, 0.023)  # the spacings of the convergence study [m]
 
 
@@ -56,7 +55,7 @@ def measure(out: Path, case) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--spacings", default="0.058,0.0387")
-    ap.add_argument("--variants", default="paper,corrected")
+    ap.add_argument("--variants", default="paper")
     ap.add_argument("--end-time", type=float, default=4.0)
     ap.add_argument("--runs", default=str(ROOT / "runs" / "bend_convergence"))
     ap.add_argument("--md", default=str(ROOT / "docs" / "bend" / "convergence.md"))

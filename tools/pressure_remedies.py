@@ -612,7 +612,9 @@ def write_doc(results: dict) -> None:
              "stabilisation (40) (`ds0.9`: d = 0.9 l0; else 0.8 l0), `memory0.8` the paper's gradient with "
              "its P_i term from the filtered pressure (41), α = 0.8, `paper-noclip` the paper's scheme with "
              "negative pressures kept (`method.clip_negative_pressure = false`), `paper-nocollision` without "
-             "the collision model; `cdiv` the corrected divergence (26) (`method.divergence = \"corrected\"`), "
+             "the collision model; `cdiv` the corrected divergence (26) (`method.divergence = \"corrected\"`; "
+             "it, `cwall` and `call` have left the product, superseded by `wnc`: their rows are stored measurements, "
+             "and the git branch tried/corrected-divergences keeps the code), "
              "`cwall` (26) at the wall particles only (`\"corrected_walls\"`), `call` (26) at the walls and "
              "(44) at the fluid (`\"corrected_all\"`), `mb` the source (45) (`method.source = \"mixed_bulk\"`), `mbs` the source (50) "
              "(`\"mixed_bulk_surface\"`: (45) with the density term kept beside the free surface), "
@@ -872,6 +874,12 @@ def write_doc(results: dict) -> None:
     (DOC / "remedies.md").write_text("\n".join(lines))
 
 
+#: variants of divergences that left the product (the git branch tried/corrected-divergences keeps
+#: them): their stored measurements stay on the page; they are not run again
+LEFT_THE_PRODUCT = {v for v, ov in VARIANTS.items()
+                    if any(o in ('method.divergence="corrected"', 'method.divergence="corrected_walls"',
+                                 'method.divergence="corrected_all"') for o in ov)}
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
@@ -889,7 +897,8 @@ def main(argv=None) -> int:
                     f.write_text(json.dumps(res, indent=1))
     tasks, variants = a.only.split(","), a.variants.split(",")
     todo = [(t, v) for t in tasks for v in variants
-            if not a.doc_only and (a.rerun or not (RUNS / f"{t}_{v.replace('+', '_')}.json").exists())]
+            if not a.doc_only and v not in LEFT_THE_PRODUCT
+            and (a.rerun or not (RUNS / f"{t}_{v.replace('+', '_')}.json").exists())]
     if todo:
         with ProcessPoolExecutor(a.jobs) as ex:
             for task, variant, res in ex.map(_job, *zip(*todo)):

@@ -381,10 +381,8 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
 
     Source (docs/method.md eq. 13, mixed): b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
     <div V>_i = (D/n0) Σ (V_j - V_i)·(r_j - r_i) / |r_j - r_i|² W(re) over all neighbours.
-    ``div_form`` 1 (``method.divergence = "corrected"``): the divergence of eqs. (26), (27) where
-    the fluid neighbours span the space, else the paper's; 3 (``"corrected_walls"``): the same at
-    the wall particles only; 4 (``"corrected_all"``): that at the wall particles and eq. (44) at the
-    fluid; 2 (``"hs"``): eq. (31), the time derivative of the number density
+    ``div_form`` (:data:`mpsflow.timestep.DIVERGENCE_FORMS`) 2 (``method.divergence = "hs"``):
+    eq. (31), the time derivative of the number density
     (Khayyer & Gotoh 2009); 5 (``"wall_normal"``): eq. (48), (16) with a fluid–solid pair's relative
     velocity along the solid particle's normal (``normal``, :mod:`mpsflow.normals`; unused, and
     may be a (3, 1) placeholder, for the other forms); 6 (``"wall_normal_corrected"``): (48) at
@@ -473,17 +471,7 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
                 val[base + count * stride] = -a
                 count += 1
     div *= d_over_n0
-    if div_form == 1 or ((div_form == 3 or div_form == 4) and ptype[i] == WALL):
-        ok, dc = corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim, False, normal,
-                                      False)
-        if ok:
-            div = dc
-    elif div_form == 4:
-        ok, dc = corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim, True, normal,
-                                      False)
-        if ok:
-            div = dc
-    elif div_form == 6 and ptype[i] == FLUID:
+    if div_form == 6 and ptype[i] == FLUID:
         ok, dc = corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim, True,
                                       normal, True)
         if ok:

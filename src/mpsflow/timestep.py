@@ -49,6 +49,12 @@ class StepStats:
     projection_passes: int = 0  # t = 0 only: the passes of eq. (53) (method.initial_pressure = "projected")
 
 
+#: method.divergence -> the kernels' ``div_form`` (:func:`mpsflow.operators.ppe_equation`): 0 eq. (16),
+#: 2 eq. (31), 5 eq. (48), 6 eq. (48) at the walls and (49) at the fluid (1, 3, 4 were divergences
+#: that left the product; their numbers are not reused)
+DIVERGENCE_FORMS = {"paper": 0, "hs": 2, "wall_normal": 5, "wall_normal_corrected": 6}
+
+
 @dataclass
 class Parameters:
     """Numbers the kernels need, derived once from a case."""
@@ -79,7 +85,7 @@ class Parameters:
     solver: str = "mg_cg"  # mg_cg, jacobi_cg or cg
     mg_particle_level: str = "additive"  # additive or v_cycle (solver mg_cg)
     solve_surface: bool = False  # method.free_surface = "mirror": surface particles' pressure solved
-    divergence_form: int = 0  # PPE source: 0 the paper's divergence (16); 1 corrected, eqs. (26), (27); 2 HS, (31); 3 (26) at walls only; 4 (26) at walls, (44) at the fluid; 5 (48); 6 (48) at walls, (49) at the fluid
+    divergence_form: int = 0  # PPE source: DIVERGENCE_FORMS
     source_form: int = 0  # PPE source: 0 mixed, eq. (13); 1 error-compensating, eq. (32); 2 mixed in the bulk, eq. (45); 3 eq. (50)
     laplacian_form: int = 0  # PPE matrix: 0 the paper's Laplacian (6); 1 higher-order, eq. (33)
     insulate_dry_walls: bool = False  # method.dry_walls = "insulated": eq. (54)
@@ -171,8 +177,7 @@ class Parameters:
             gradient_form=GRADIENTS.index(m["pressure_gradient"]),
             matrix_dtype=m["matrix_precision"], solver=m["solver"],
             mg_particle_level=m["multigrid_particle_level"], solve_surface=m["free_surface"] == "mirror",
-            divergence_form=("paper", "corrected", "hs", "corrected_walls", "corrected_all",
-                             "wall_normal", "wall_normal_corrected").index(m["divergence"]),
+            divergence_form=DIVERGENCE_FORMS[m["divergence"]],
             source_form=("mixed", "ecs", "mixed_bulk", "mixed_bulk_surface").index(m["source"]), laplacian_form=("paper", "hl").index(m["laplacian"]),
             insulate_dry_walls=m["dry_walls"] == "insulated",
             shifting=m["shifting"] == "fickian", shifting_coef=m["shifting_coefficient"] * l0 * case.time["dt"],

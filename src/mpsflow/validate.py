@@ -120,7 +120,7 @@ def check_method_settings(settings, scheme: str = DEFAULT_SCHEME) -> tuple[str, 
         key = kv.split("=", 1)[0].strip()
         if "=" not in kv or not key.startswith("method."):
             raise CaseError(f"--set {kv}: validate takes method keys only (method.KEY=VALUE, e.g. "
-                            "method.divergence=corrected): the checks choose their own cases, spacings and times")
+                            "method.divergence=hs): the checks choose their own cases, spacings and times")
         out.append(kv)
     try:  # all together (a key may need another: method.bulk_viscosity needs method.sound_speed)
         load_case(_cases_dir() / "dambreak_2d.toml", overrides=[f"method.scheme={scheme!r}", *out])
@@ -178,7 +178,7 @@ def add_arguments(ap) -> None:
                          "OUT/report.md, e.g. the same suite with two schemes; runs no check")
     ap.add_argument("--set", action="append", default=[], metavar="method.KEY=VALUE",
                     help="a method key for every case, on top of --scheme (repeatable; docs/case-format.md), e.g. "
-                         "--set method.divergence=corrected; a check's own method keys still win")
+                         "--set method.divergence=wall_normal; a check's own method keys still win")
     ap.add_argument("--scheme", default=DEFAULT_SCHEME, choices=tuple(SCHEMES),
                     help=f"method.scheme of every case (docs/method.md §7; default {DEFAULT_SCHEME}, as for a case that "
                          "names none; paper: the seed's scheme); a "

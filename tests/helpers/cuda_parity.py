@@ -20,12 +20,11 @@ from mpsflow.runner import make_simulation
 
 def tiny_case(dim: int, solver: str = "jacobi_cg"):
     """``solver``: a method.solver value, or 'mg_cg:LEVEL' with method.multigrid_particle_level,
-    then any of these suffixes: '+mirror' method.free_surface = 'mirror'; '+cdiv'
-    method.divergence = 'corrected'; '+kg' Khayyer & Gotoh's four models (eqs. 31-34); '+shift'
+    then any of these suffixes: '+mirror' method.free_surface = 'mirror'; '+kg' Khayyer & Gotoh's four models (eqs. 31-34); '+shift'
     method.shifting = 'fickian' (eqs. 37, 38); '+diff' method.pressure_gradient = 'difference' (eq. 39);
-    '+cwall' method.divergence = 'corrected_walls'; '+call' method.divergence = 'corrected_all' with
-    method.source = 'mixed_bulk' (eqs. 44, 45); '+wn' method.divergence = 'wall_normal' (eqs. 46-48); '+wnc'
-    method.divergence = 'wall_normal_corrected' with method.source = 'mixed_bulk_surface' (eqs. 49, 50); '+comp' method.sound_speed = 20 m/s (eq. 51); '+bulk' that and method.bulk_viscosity = 0.3 m²/s (eq. 52); '+proj' method.initial_pressure = 'projected' (eq. 53); '+ds' method.dynamic_stabilisation with d = 0.95 l0 (eq. 40); '+mem' method.repulsion_memory = 0.8
+    '+wn' method.divergence = 'wall_normal' (eqs. 46-48); '+wnc'
+    method.divergence = 'wall_normal_corrected' with method.source = 'mixed_bulk_surface' (eqs. 49, 50); '+mb' (after it)
+    method.source = 'mixed_bulk' (eq. 45); '+comp' method.sound_speed = 20 m/s (eq. 51); '+bulk' that and method.bulk_viscosity = 0.3 m²/s (eq. 52); '+proj' method.initial_pressure = 'projected' (eq. 53); '+ds' method.dynamic_stabilisation with d = 0.95 l0 (eq. 40); '+mem' method.repulsion_memory = 0.8
     (eq. 41); '+dry' method.dry_walls = 'insulated' (eq. 54); '+moving' (2D) lifts a gate out of the water (an obstacle in linear motion) in a tank that
     oscillates sideways (harmonic); '+loads' the default scheme (docs/method.md eq. 55) in place of the paper's."""
     raw = _tiny_raw(dim)
@@ -36,12 +35,8 @@ def tiny_case(dim: int, solver: str = "jacobi_cg"):
             raw["method"]["scheme"] = "loads"
         elif extra == "mirror":
             raw["method"]["free_surface"] = extra
-        elif extra == "cdiv":
-            raw["method"]["divergence"] = "corrected"
-        elif extra == "cwall":
-            raw["method"]["divergence"] = "corrected_walls"
-        elif extra == "call":
-            raw["method"] |= {"divergence": "corrected_all", "source": "mixed_bulk"}
+        elif extra == "mb":
+            raw["method"]["source"] = "mixed_bulk"
         elif extra == "wn":
             raw["method"]["divergence"] = "wall_normal"
         elif extra == "wnc":
@@ -101,8 +96,8 @@ ALL = [("reductions", ()), ("probes", ()), ("coincident", ()), ("transfers", ())
     (f"{dim}d_{precision}_jacobi_cg", (dim, precision)) for precision in ("float64", "float32") for dim in (2, 3)] + [
     (f"{dim}d_{solver}", (dim, "float64", solver)) for dim in (2, 3) for solver in ("mg_cg", "mg_cg:v_cycle")] + [
     (f"{dim}d_{solver}", (dim, "float64", solver)) for dim, solver in (
-        (2, "mg_cg+mirror"), (2, "mg_cg+moving+diff+ds"), (3, "mg_cg+cdiv+mem"), (3, "mg_cg+kg+shift"),
-        (2, "mg_cg+kg"), (2, "mg_cg+cwall"), (3, "mg_cg+call"), (3, "mg_cg+wn"), (2, "mg_cg+moving+bulk+proj"),
+        (2, "mg_cg+mirror"), (2, "mg_cg+moving+diff+ds"), (3, "mg_cg+wnc+mem"), (3, "mg_cg+kg+shift"),
+        (2, "mg_cg+kg"), (2, "mg_cg+wnc+mb"), (3, "mg_cg+wnc"), (3, "mg_cg+wn"), (2, "mg_cg+moving+bulk+proj"),
         (2, "mg_cg+bulk+proj+kg"), (2, "mg_cg+moving+dry"), (2, "mg_cg+moving+loads"), (3, "mg_cg+loads"))]
 
 

@@ -37,18 +37,13 @@ def collapse_onset(suite) -> dict:
         metrics.append(metric(f"mean x-acceleration at t = {r['t_later'] * 1e3:.0f} ms ÷ its t = 0+ value − 1, "
                               f"l0 = a/{n:g}", r["mean_later"][0] / r["mean_exact"][0] - 1.0, ""))
     # the push after the start (docs/method.md, "The push after the start"): this report's scheme, the
-    # corrected divergence of the PPE source (eqs. 26, 27), judged at the target's spacings, and the cure
-    # that keeps still water (eqs. 44, 45), reported; each on top of the report's own settings
+    # the report's own settings judged at the target's spacings; the paper's scheme beside them, reported
     own = ("the paper's scheme" if suite.scheme == "paper" and not suite.method else
            "this report's settings (" + ", ".join(([f"method.scheme = {suite.scheme!r}"] if suite.scheme != "paper"
                                                    else []) + list(suite.method)) + ")")
     for n in s["push_divisions"]:
-        for label, ov, tol in ((own, [], 0.02),
-                               ("method.divergence = 'corrected', γ = 0.01", ['method.divergence="corrected"'], None),
-                               ("method.divergence = 'corrected', γ = 0", ['method.divergence="corrected"',
-                                                                            "method.gamma=0.0"], None),
-                               ("method.divergence = 'corrected_all', method.source = 'mixed_bulk'",
-                                ['method.divergence="corrected_all"', 'method.source="mixed_bulk"'], None)):
+        beside = [] if suite.scheme == "paper" else [("method.scheme = 'paper'", ['method.scheme="paper"'], None)]
+        for label, ov, tol in [(own, [], 0.02)] + beside:
             q = column_onset_run(suite.case("dambreak_2d", spacing=a / n, overrides=ov), s["t"], s["t_later"],
                                  check=check_stability, device=suite.device, precision=suite.precision)
             rel = q["mean_later"][0] / q["mean_exact"][0] - 1.0
@@ -132,15 +127,10 @@ def collapse_onset(suite) -> dict:
                      f"x-acceleration at t = {s['t_later'] * 1e3:g} ms, when the exact value has hardly changed "
                      "(the fluid has moved a fraction of a spacing) but the simulated one falls, the more the finer l0: the PPE's divergence "
                      "source (ρ/Δt) ∇·V* acts on the discrete divergence's error at the walls and the free "
-                     "face (docs/method.md). The 'push' lines measure that at a/30 and a/60 for the paper's scheme "
-                     "and for the option method.divergence = 'corrected' (a corrective-matrix divergence over the "
-                     "fluid neighbours, docs/method.md eqs. 26, 27), with the paper's γ = 0.01 and with γ = 0 "
-                     "(the density part of the source, γ (ρ/Δt²)(n* − n0)/n0, acts on the lattice's number-density "
-                     "deficit at walls and face, which grows in weight as Δt shrinks), reported. The report's own "
+                     "face (docs/method.md). The 'push' lines measure that at a/30 and a/60 for the report's own "
+                     "settings and, reported beside them, for the paper's scheme. The report's own "
                      "scheme is judged against the 2 % push target (docs/method.md, *What the report judges*: the "
                      "push is checked against an exact solution). With an artificial sound (method.sound_speed, "
                      "the default scheme) the t = 0+ lines lose by construction: the pressure fills the column over "
-                     "its acoustic time, about 4 H / c, not at once. The "
-                     "'corrected_all' line is the cure that does (eqs. 44, 45: (26) over every neighbour at the fluid, "
-                     "the density term only away from the walls), reported. Every line runs on top of the "
+                     "its acoustic time, about 4 H / c, not at once. Every line runs on top of the "
                      "report's own settings."}
