@@ -7,7 +7,8 @@ import pytest
 
 from mpsflow.cli import main
 from mpsflow.config import CaseError, load_case
-from mpsflow.geometry import bend_boxes, bend_centreline, build_particles
+from mpsflow.bend import bend_boxes, bend_centreline
+from mpsflow.geometry import build_particles
 from mpsflow.lattice import lattice_constants
 from mpsflow.particles import FLUID
 

@@ -4,7 +4,7 @@ The public API (docs/api.md): :func:`load_case`, :func:`run`, :func:`open_run`, 
 :class:`Frame`, :class:`CaseError`.
 """
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 
 def source_digest(root=None) -> str:

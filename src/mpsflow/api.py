@@ -106,8 +106,9 @@ def run(case_or_path, out, *, end_time: float | None = None, steps: int | None =
     Raises :class:`CaseError` on bad input, ``mpsflow.runner.Unstable`` when the run goes
     unstable (its outputs and last checkpoint kept) and ``mpsflow.outdir.RunError`` when
     ``out`` is not safe to write."""
-    from .cli import check_device, check_threads
+    from .backends import check_device
     from .runner import run_case
+    from .threads import check_threads
 
     if isinstance(case_or_path, Case):
         if set or spacing is not None:

@@ -24,7 +24,7 @@ from . import multigrid as mg
 from . import neighbours as nb
 from . import operators as op
 from .particles import FLUID, ParticleSet
-from .backends import normal_or_placeholder
+from .particles import normal_or_placeholder
 from .multigrid import CellMultigrid
 
 SIM = os.environ.get("NUMBA_ENABLE_CUDASIM", "0") == "1"

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import backend_cpu as k
-from .particles import ParticleSet
+from .errors import CaseError
+from .particles import ParticleSet, normal_or_placeholder
 from .multigrid import CellMultigrid
 from .pressure import solve_pcg, solve_pcg_preconditioned
 
@@ -27,13 +28,6 @@ def cuda_available() -> bool:
         return False
 
 
-_PLACEHOLDER = np.zeros((3, 1))
-
-
-def normal_or_placeholder(particles: ParticleSet) -> np.ndarray:
-    """The particles' wall normals (docs/method.md eqs. 46, 47), or a (3, 1) array of zeros where
-    the run does not use them (the PPE kernel's argument must be an array either way)."""
-    return _PLACEHOLDER if particles.normal is None else particles.normal
 
 
 def make_backend(device: str = "cpu", precision: str = "float64"):
@@ -293,3 +287,17 @@ class CpuBackend:
         self.build_neighbours(s)
         s.pos_star[:] = s.p.pos
         self.number_density_and_free_surface(s)
+
+
+def check_device(device, precision) -> None:
+    """``--device`` / ``--precision``: float32 is a CUDA option; cuda needs a usable GPU
+    (:class:`CaseError` otherwise). ``auto`` falls back to the CPU, but not in float32."""
+    if device is None and precision is None:
+        return
+    gpu = device in ("cuda", "auto") and cuda_available()
+    if device == "cuda" and not gpu:
+        raise CaseError("--device: [device] cuda: no usable CUDA GPU found (numba.cuda.is_available() is False); "
+                        "use --device cpu or auto")
+    if precision == "float32" and not gpu:
+        raise CaseError("--precision: [precision] float32 runs on CUDA only and no GPU is in use; the CPU computes "
+                        "in float64: drop --precision (or use --device cuda on a machine with a GPU)")

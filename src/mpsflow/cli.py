@@ -6,7 +6,7 @@ import argparse
 import math
 import sys
 
-from . import __version__
+from ._version import __version__
 from .config import CaseError, load_case
 
 
@@ -95,35 +95,10 @@ def main(argv=None) -> int:
     return 2
 
 
-def check_threads(threads) -> None:
-    """``--threads``: 1 to the cores Numba can use (:class:`CaseError` otherwise)."""
-    if threads is None:
-        return
-    import numba
-
-    most = numba.config.NUMBA_NUM_THREADS
-    if not 1 <= threads <= most:
-        raise CaseError(f"--threads: [threads] must be between 1 and {most} (the cores Numba can use), got {threads}")
-
-
-def check_device(device, precision) -> None:
-    """``--device`` / ``--precision``: float32 is a CUDA option; cuda needs a usable GPU
-    (:class:`CaseError` otherwise). ``auto`` falls back to the CPU, but not in float32."""
-    from .backends import cuda_available
-
-    if device is None and precision is None:
-        return
-    gpu = device in ("cuda", "auto") and cuda_available()
-    if device == "cuda" and not gpu:
-        raise CaseError("--device: [device] cuda: no usable CUDA GPU found (numba.cuda.is_available() is False); "
-                        "use --device cpu or auto")
-    if precision == "float32" and not gpu:
-        raise CaseError("--precision: [precision] float32 runs on CUDA only and no GPU is in use; the CPU computes "
-                        "in float64: drop --precision (or use --device cuda on a machine with a GPU)")
-
-
 def _run(args) -> int:
+    from .backends import check_device
     from .runner import Interrupted, RunError, Unstable, run_case
+    from .threads import check_threads
 
     overrides = list(args.set)
     if args.output_interval is not None:

@@ -15,9 +15,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 
-class CaseError(ValueError):
-    """A case file (or an override) is invalid. The message names file, key and reason."""
-
+from .errors import CaseError  # noqa: F401  (the case's error, raised and re-exported here)
 
 REQUIRED = object()
 
@@ -595,7 +593,7 @@ def _check_consistency(case: Case):
             if hi[a] - lo[a] < 2 * l0:
                 raise _err(p, "tank.inner_max", f"the tank must be at least 2 l0 wide along axis {a}")
     else:
-        from .geometry import bend_boxes
+        from .bend import bend_boxes
 
         b = d["bend"]
         if b["channel_width"] < 2 * l0:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import CaseError
+from .errors import CaseError
 
 FORMATS = (".stl", ".obj", ".ply", ".off")
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import CaseError
+from .errors import CaseError
 
 KINDS = ("none", "linear", "harmonic", "table")
 

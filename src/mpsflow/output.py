@@ -102,6 +102,13 @@ def write_particles_vtu(path: Path, p: ParticleSet) -> None:
     write_frame_vtu(path, particle_frame(p))
 
 
+def write_surfaces(path: Path, surfaces, displacement: np.ndarray | None = None) -> None:
+    """The solids' surfaces (:class:`mpsflow.surfaces.Surfaces`) as a VTU file (cell array
+    ``body``), moved by ``displacement`` (bodies, 3)."""
+    pts = surfaces.points if displacement is None else surfaces.moved(displacement)
+    write_vtu(path, pts, [(surfaces.kind, surfaces.cells)], cell_data={"body": [surfaces.body]})
+
+
 def read_vtu(path) -> dict:
     """The point arrays of a VTU file (meshio), with its points as ``Points`` (n, 3)."""
     import meshio
@@ -174,12 +181,10 @@ class RunWriter:
         name = f"vtk/particles_{len(self.frames):05d}.vtu"
         write_frame_vtu(self.out / name, frame)
         if self.surfaces is not None:
-            from . import surfaces
-
             geo = self.out / self.geometry_file(len(self.frames))
             if self.motions is not None or not geo.exists():
                 geo.parent.mkdir(exist_ok=True)
-                surfaces.write(geo, self.surfaces, None if self.motions is None else self.motions.displacement(t))
+                write_surfaces(geo, self.surfaces, None if self.motions is None else self.motions.displacement(t))
         self.frames.append((t, name))
         self.write_pvd()
 

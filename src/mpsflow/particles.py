@@ -76,3 +76,12 @@ class ParticleSet:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         if self.normal is not None:
             self.normal = np.ascontiguousarray(self.normal[:, order])
+
+
+_PLACEHOLDER = np.zeros((3, 1))
+
+
+def normal_or_placeholder(particles: ParticleSet) -> np.ndarray:
+    """The particles' wall normals (docs/method.md eqs. 46, 47), or a (3, 1) array of zeros where
+    the run does not use them (the PPE kernel's argument must be an array either way)."""
+    return _PLACEHOLDER if particles.normal is None else particles.normal

@@ -143,7 +143,7 @@ class CentrelineProfiles:
     (stations every bend.profile_step, search radius max(l0, step/2)); NaN where dry."""
 
     def __init__(self, case, probes: Probes):
-        from .geometry import bend_centreline
+        from .bend import bend_centreline
 
         b = case.bend
         self.s, self.xy = bend_centreline(b, b["profile_step"])

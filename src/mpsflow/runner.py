@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, checkpoint
+from . import checkpoint
+from ._version import __version__
 from .threads import SHARE as thread_share
 from .config import Case, CaseError, load_case, run_intervals
 from .geometry import build_particles

@@ -70,7 +70,7 @@ def _bend(bend: dict):
     """The bend's inside as one surface without lids (and without the end of an open outlet)."""
     import trimesh
 
-    from .geometry import bend_boxes
+    from .bend import bend_boxes
 
     boxes = bend_boxes(bend)
     m = trimesh.boolean.union([trimesh.creation.box(bounds=[lo, hi]) for lo, hi in boxes], engine="manifold")
@@ -116,11 +116,3 @@ def solid_surfaces(case) -> Surfaces | None:
     if not cells:
         return None
     return Surfaces(np.vstack(points).astype(np.float64), np.vstack(cells).astype(np.int64), np.concatenate(body))
-
-
-def write(path, surfaces: Surfaces, displacement: np.ndarray | None = None) -> None:
-    """The surfaces as a VTU file (cell array ``body``), moved by ``displacement`` (bodies, 3)."""
-    from .output import write_vtu
-
-    pts = surfaces.points if displacement is None else surfaces.moved(displacement)
-    write_vtu(path, pts, [(surfaces.kind, surfaces.cells)], cell_data={"body": [surfaces.body]})

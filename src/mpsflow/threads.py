@@ -21,6 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from .errors import CaseError
+
 #: How often a stepping run looks for others, and how old a heartbeat may be to count [s].
 CHECK_EVERY_S = 1.0
 ALIVE_S = 5.0
@@ -106,3 +108,14 @@ SHARE = ThreadShare()
 
 def fix() -> None:
     SHARE.fix()
+
+
+def check_threads(threads) -> None:
+    """``--threads``: 1 to the cores Numba can use (:class:`CaseError` otherwise)."""
+    if threads is None:
+        return
+    import numba
+
+    most = numba.config.NUMBA_NUM_THREADS
+    if not 1 <= threads <= most:
+        raise CaseError(f"--threads: [threads] must be between 1 and {most} (the cores Numba can use), got {threads}")

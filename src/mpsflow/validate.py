@@ -32,7 +32,7 @@ def run_validate(args) -> int:
 
     from .runner import RunError, prepare_out_dir
 
-    from .cli import check_threads
+    from .threads import check_threads
     from .config import CaseError
 
     if args.compare:

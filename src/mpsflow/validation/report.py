@@ -8,7 +8,7 @@ import json
 import math
 import re
 
-from .. import __version__
+from .._version import __version__
 from ..config import DEFAULT_SCHEME
 from ..runner import git_commit
 from .suite import Suite

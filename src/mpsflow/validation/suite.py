@@ -1,12 +1,12 @@
-"""The validation suite: the modes' settings, one measured number (:func:`metric`), and
-:class:`Suite`, which runs the registered checks (``CHECKS``, one module each in ``checks/``)
+"""The validation suite: the modes' settings and :class:`Suite`, which runs the registered checks (``CHECKS``, one module each in ``checks/``)
 into a report folder and keeps their records."""
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
+
+from .metrics import metric
 
 #: Settings of the two modes. Spacings of the dam breaks are given as divisions of the column
 #: width a (l0 = a / N; Lobovský: of the water depth H, l0 = H / N, so that a/30 of the 2a-high
@@ -41,15 +41,6 @@ MODES = {
 MODE_TIME = {"quick": "its last run's time: docs/validation/report.json",
              "full": "its last run's time: docs/validation/full/report.json"}
 
-#: The paper's readings of the bend case (docs/bend/README.md), listed beside the measured values.
-PAPER_BEND = {
-    3.0: "the front passes the bend; the highest level near x = 6.7 m (blocking by the bend)",
-    5.0: "two peaks, up- and downstream of the bend; backflow at the channel end and at the bend",
-    7.0: "a high-water zone over x = 5.7-7.2 m; two developed low-speed regions",
-}
-
-
-
 def _cases_dir() -> Path:
     """The shipped case files the checks run: ``mpsflow/cases`` of an installed package (the wheel
     carries them), else ``cases/`` of the source tree; never a ``cases/`` of the working folder."""
@@ -59,28 +50,6 @@ def _cases_dir() -> Path:
             return c
     raise FileNotFoundError(f"the shipped case files (cases/*.toml) are missing from {package / 'cases'}: "
                             "reinstall mpsflow (pip install .)")
-
-
-def plain_log_ticks(ax, ticks) -> None:
-    """Label a log-scaled x axis at ``ticks`` with plain numbers (no 10^k, no minor labels)."""
-    from matplotlib.ticker import NullFormatter, ScalarFormatter
-
-    ax.set_xticks(ticks)
-    ax.xaxis.set_major_formatter(ScalarFormatter())
-    ax.xaxis.set_minor_formatter(NullFormatter())
-
-
-def metric(name, value, unit="", tolerance=None, compare="<=", reference=""):
-    """One measured number, with its tolerance and verdict (``passed`` None: reported only)."""
-    value = float(value)
-    passed = None
-    if tolerance is not None:
-        ok = {"<=": value <= tolerance, ">=": value >= tolerance, ">": value > tolerance, "<": value < tolerance}[compare]
-        passed = bool(math.isfinite(value) and ok)
-    return {"name": name, "value": value, "unit": unit, "tolerance": tolerance, "compare": compare,
-            "passed": passed, "reference": reference}
-
-
 
 
 def _registry() -> dict:

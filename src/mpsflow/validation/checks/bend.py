@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..suite import metric, PAPER_BEND
+from ..metrics import metric, PAPER_BEND
 
 
 #: The wall probes whose pressure noise (docs/method.md eq. 36) is judged while they are wet.

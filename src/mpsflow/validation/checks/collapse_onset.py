@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..suite import metric, plain_log_ticks
+from ..metrics import metric, plain_log_ticks
 
 
 def collapse_onset(suite) -> dict:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..suite import metric, plain_log_ticks
+from ..metrics import metric, plain_log_ticks
 
 
 def convergence(suite) -> dict:

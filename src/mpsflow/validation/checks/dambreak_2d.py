@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from ..suite import metric
+from ..metrics import metric
 
 #: RMS relative error allowed on Martin & Moyce's clock: the front (T ≤ 3) and the residual
 #: column against Table 6 (the report's targets).

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..suite import metric
+from ..metrics import metric
 
 
 def hydrostatic(suite, dim: int) -> dict:

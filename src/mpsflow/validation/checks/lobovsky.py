@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from ..suite import metric, plain_log_ticks
+from ..metrics import metric, plain_log_ticks
 
 #: The release target's RMS relative error for the front before the end wall: a reported line since the
 #: front is judged against the measured front's own error on a clock off by the 100 runs' impact-time

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..suite import metric
+from ..metrics import metric
 
 
 def ritter(suite) -> dict:
