@@ -73,9 +73,12 @@ def test_open_run_reads_what_the_cli_wrote(tiny_run):
 
 
 def test_set_as_a_dict_or_as_strings_is_the_same_case():
-    a = mpsflow.load_case(CASES / "dambreak_2d.toml", set={"method.gamma": 0.005, "case.name": "x"})
-    b = mpsflow.load_case(CASES / "dambreak_2d.toml", set=["method.gamma=0.005", 'case.name="x"'])
+    a = mpsflow.load_case(CASES / "dambreak_2d.toml", set={"method.gamma": 0.005, "case.name": "x",
+                                                           "method.collision": False})
+    b = mpsflow.load_case(CASES / "dambreak_2d.toml", set=["method.gamma=0.005", 'case.name="x"',
+                                                           "method.collision=false"])
     assert a.data == b.data and a.method["gamma"] == 0.005 and a.case["name"] == "x"
+    assert a.method["collision"] is False
 
 
 def test_bad_input_raises_the_clis_one_line(tmp_path):
@@ -88,6 +91,8 @@ def test_bad_input_raises_the_clis_one_line(tmp_path):
         mpsflow.run(case, tmp_path / "r", steps=1, threads=10_000)
     with pytest.raises(mpsflow.CaseError, match=r"\[steps\]"):
         mpsflow.run(case, tmp_path / "r", steps=-1)
+    with pytest.raises(mpsflow.CaseError, match=r"\[end_time\]"):
+        mpsflow.run(case, tmp_path / "r", end_time=-1.0)
     assert not (tmp_path / "r").exists()
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import re
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 from .config import Case, CaseError, _toml_value
@@ -65,8 +66,10 @@ class Run:
         s = self.summary
         return f"Run({str(self.out)!r}, status={s.get('status')!r}, steps={s.get('steps')}, t={s.get('sim_time')})"
 
-    @property
+    @cached_property
     def case(self) -> Case:
+        """The case as run (read once; the summary, probes and frames are read at each access,
+        so a run still going shows its latest)."""
         return _load_case(self.out / "case.toml")
 
     @property
@@ -107,7 +110,7 @@ def run(case_or_path, out, *, end_time: float | None = None, steps: int | None =
     unstable (its outputs and last checkpoint kept) and ``mpsflow.outdir.RunError`` when
     ``out`` is not safe to write."""
     from .backends import check_device
-    from .runner import run_case
+    from .runner import check_run_length, run_case
     from .threads import check_threads
 
     if isinstance(case_or_path, Case):
@@ -119,8 +122,7 @@ def run(case_or_path, out, *, end_time: float | None = None, steps: int | None =
         case = load_case(case_or_path, set=set, spacing=spacing)
     check_threads(threads)
     check_device(device, None)
-    if steps is not None and steps < 0:
-        raise CaseError(f"mpsflow.run: [steps] must be >= 0, got {steps}")
+    check_run_length(steps, end_time, names=("mpsflow.run steps", "mpsflow.run end_time"))
     run_case(case, Path(out), steps=steps, end_time=end_time, device=device, threads=threads,
              progress=progress, overwrite=overwrite, log=print if progress else (lambda *a, **k: None))
     return Run(out)

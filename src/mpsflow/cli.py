@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 from ._version import __version__
@@ -97,7 +96,7 @@ def main(argv=None) -> int:
 
 def _run(args) -> int:
     from .backends import check_device
-    from .runner import Interrupted, RunError, Unstable, run_case
+    from .runner import Interrupted, RunError, Unstable, check_run_length, run_case
     from .threads import check_threads
 
     overrides = list(args.set)
@@ -118,10 +117,7 @@ def _run(args) -> int:
                 raise CaseError("mpsflow run: [CASE, --out] give a case file and --out DIR (or --resume DIR)")
             check_device(args.device, args.precision)
             case, out = load_case(args.case, overrides=overrides, spacing=args.spacing), args.out
-        if args.steps is not None and args.steps < 0:
-            raise CaseError(f"--steps: [steps] must be >= 0, got {args.steps}")
-        if args.end_time is not None and not (math.isfinite(args.end_time) and args.end_time > 0):
-            raise CaseError(f"--end-time: [end_time] must be > 0, got {args.end_time}")
+        check_run_length(args.steps, args.end_time)
         run_case(case, out, steps=args.steps, end_time=args.end_time, device=args.device,
                  precision=args.precision, threads=args.threads, progress=not args.no_progress,
                  overwrite=args.overwrite, resume=bool(args.resume))

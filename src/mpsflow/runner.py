@@ -157,6 +157,15 @@ def check_stability(sim: Simulation, st) -> None:
                    f"({', '.join(f'{x:.4g}' for x in p.pos[:sim.case.dim, k])}) m, |V| = {speed[k]:.4g} m/s{hint}")
 
 
+def check_run_length(steps: int | None, end_time: float | None, names=("--steps", "--end-time")) -> None:
+    """``steps`` >= 0 and ``end_time`` > 0 where given (:class:`CaseError` otherwise; ``names``:
+    what the caller calls them, the CLI's flags or the API's arguments)."""
+    if steps is not None and steps < 0:
+        raise CaseError(f"{names[0]}: [steps] must be >= 0, got {steps}")
+    if end_time is not None and not (math.isfinite(end_time) and end_time > 0):
+        raise CaseError(f"{names[1]}: [end_time] must be > 0, got {end_time}")
+
+
 def resumed_device(out: Path, meta: dict, device: str | None, precision: str | None) -> tuple[str, str]:
     """The device and precision a resumed run keeps: the run's own; a different one asked for is
     refused (:class:`CaseError`, exit 2)."""
