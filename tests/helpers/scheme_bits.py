@@ -106,14 +106,20 @@ def runs():
 
 
 def compute(names=None) -> dict:
+    """Every digest, at one thread (the answers depend on the thread count at round-off): the
+    sharing of cores with other runs (mpsflow.threads) is off meanwhile."""
     import numba
 
-    old = numba.get_num_threads()
+    from mpsflow import threads
+
+    old, sharing = numba.get_num_threads(), threads.SHARE.enabled
+    threads.SHARE.enabled = False
     numba.set_num_threads(1)
     try:
         return {name: f() for name, f in runs() if names is None or name in names}
     finally:
         numba.set_num_threads(old)
+        threads.SHARE.enabled = sharing
 
 
 if __name__ == "__main__":
