@@ -168,7 +168,7 @@ def main():
         mg = CellMultigrid(s.grid.shape, k.MgKernels, level)
         mg.setup(s.cell_start, s.sorted_idx, s.cell, s.bc, matrix)  # compile
         upper.build(matrix, n)
-        kernels = k.SymmetricPcgKernels(upper)  # as backends.CpuBackend.solve_pressure
+        kernels = k.SymmetricPcgKernels(upper)  # as backend_cpu.CpuBackend.solve_pressure
         solve_pcg_preconditioned(kernels, matrix, b, warm.copy(), tol, 2, mg.apply, work4)
         x = warm.copy()
         t0 = time.perf_counter()

@@ -4,7 +4,7 @@ written out in NumPy here; the GPU's against the CPU's: tests/test_cuda_parity.p
 import numpy as np
 from types import SimpleNamespace
 
-from mpsflow.backends import CpuBackend
+from mpsflow.backend_cpu import CpuBackend
 from mpsflow.lattice import kernel
 from mpsflow.particles import DUMMY, FLUID, WALL, ParticleSet
 from mpsflow.probes import gauge_tops, probe_sums

@@ -308,7 +308,7 @@ def check_probes(cases=True):
     after a step (gauges in 2D: x only)."""
     from types import SimpleNamespace
 
-    from mpsflow.backends import CpuBackend
+    from mpsflow.backend_cpu import CpuBackend
     from mpsflow.particles import ParticleSet
     from mpsflow.probes import Probes
 
