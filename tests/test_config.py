@@ -123,13 +123,16 @@ def test_loader_never_crashes_on_random_method_values(d):
 
 
 def test_case_format_doc_is_the_schema():
-    """docs/case-format.md is generated from the schema: it must list every key with its default."""
+    """docs/case-format.md is generated from the schema and the model registry: it must list every
+    key with its default and every pressure model (python tools/case_format.py)."""
     from pathlib import Path
 
     from mpsflow.config import describe_schema
+    from mpsflow.models import table
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "case-format.md").read_text()
     assert describe_schema() in doc
+    assert table() in doc
 
 
 def test_numba_cache_is_keyed_on_every_source_file(tmp_path):

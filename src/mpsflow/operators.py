@@ -14,7 +14,21 @@ import math
 
 from numba.extending import register_jitable
 
+from .models import code
 from .particles import DUMMY, FLUID, GHOST, WALL
+
+# The models' codes (mpsflow.models), compile-time constants of the kernels.
+GRAD_SYMMETRIC = code("pressure_gradient", "symmetric")
+GRAD_MINIMUM = code("pressure_gradient", "minimum")
+GRAD_CORRECTED = code("pressure_gradient", "corrected")
+GRAD_DIFFERENCE = code("pressure_gradient", "difference")
+DIV_HS = code("divergence", "hs")
+DIV_WALL_NORMAL = code("divergence", "wall_normal")
+DIV_WALL_NORMAL_CORRECTED = code("divergence", "wall_normal_corrected")
+SRC_ECS = code("source", "ecs")
+SRC_MIXED_BULK = code("source", "mixed_bulk")
+SRC_MIXED_BULK_SURFACE = code("source", "mixed_bulk_surface")
+LAP_HL = code("laplacian", "hl")
 
 INNER, SURFACE, EXCLUDED = 0, 1, 2
 """Boundary condition of a particle in the PPE: unknown, Dirichlet P = 0, not in the PPE."""
@@ -381,23 +395,22 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
 
     Source (docs/method.md eq. 13, mixed): b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
     <div V>_i = (D/n0) Σ (V_j - V_i)·(r_j - r_i) / |r_j - r_i|² W(re) over all neighbours.
-    ``div_form`` (:data:`mpsflow.timestep.DIVERGENCE_FORMS`) 2 (``method.divergence = "hs"``):
-    eq. (31), the time derivative of the number density
-    (Khayyer & Gotoh 2009); 5 (``"wall_normal"``): eq. (48), (16) with a fluid–solid pair's relative
-    velocity along the solid particle's normal (``normal``, :mod:`mpsflow.normals`; unused, and
-    may be a (3, 1) placeholder, for the other forms); 6 (``"wall_normal_corrected"``): (48) at
-    the wall particles, eq. (49) at the fluid ((44) with a solid neighbour's relative velocity
-    along its normal). ``src_form`` 1 (``method.source =
-    "ecs"``): eq. (32), the error-compensating source (Khayyer & Gotoh 2011) instead of γ; 2
-    (``"mixed_bulk"``): eq. (45), (13) with the density term only at fluid particles with no wall
-    particle within re; 3 (``"mixed_bulk_surface"``): eq. (50), (45) with the density term kept
-    where a free-surface particle is within re too. ``compress`` = 1/(c Δt)² > 0
+    The models are the registry's codes (:mod:`mpsflow.models`). ``div_form`` DIV_HS
+    (``method.divergence = "hs"``): eq. (31), the time derivative of the number density (Khayyer &
+    Gotoh 2009); DIV_WALL_NORMAL: eq. (48), (16) with a fluid–solid pair's relative velocity along
+    the solid particle's normal (``normal``, :mod:`mpsflow.normals`; unused, and may be a (3, 1)
+    placeholder, for the other forms); DIV_WALL_NORMAL_CORRECTED: (48) at the wall particles,
+    eq. (49) at the fluid ((44) with a solid neighbour's relative velocity along its normal).
+    ``src_form`` SRC_ECS: eq. (32), the error-compensating source (Khayyer & Gotoh 2011) instead of
+    γ; SRC_MIXED_BULK: eq. (45), (13) with the density term only at fluid particles with no wall
+    particle within re; SRC_MIXED_BULK_SURFACE: eq. (50), (45) with the density term kept where a
+    free-surface particle is within re too. ``compress`` = 1/(c Δt)² > 0
     (``method.sound_speed``, eq. 51): A_ii += compress and b_i += compress P^n_i (``p_old``, the
     pressure of the step before; with ``method.bulk_viscosity`` eq. (52)'s remembered P~, and
     compress = 1/(Δt (c² Δt + ν_b))) on the rows of inner particles that are not surface unknowns.
     Matrix (docs/method.md eq. 6): A_ii = c Σ_j W_ij(re_lap) over fluid and wall neighbours, A_ij = -c W_ij
     for inner j (surface neighbours have P = 0 and drop out), c = 2D/(n0 λ), written at the
-    addresses of i's neighbour entries; ``lap_form`` 1 (``method.laplacian = "hl"``): the
+    addresses of i's neighbour entries; ``lap_form`` LAP_HL (``method.laplacian = "hl"``): the
     kernel of eq. (33) instead of W, c and n0_lap its lattice constants. Non-inner rows: b = 0
     and the identity (count 0, diagonal 1). Returns (b_i, off-diagonal count, A_ii).
 
@@ -426,8 +439,9 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
     count = 0
     diag = 0.0
     present = 0.0  # Σ W(re_lap) over all neighbours (surface unknowns only)
-    beside_wall = False  # a wall neighbour within re (src_form 2, 3)
-    beside_surface = False  # a free-surface fluid neighbour within re (src_form 3)
+    bulk_only = src_form == SRC_MIXED_BULK or src_form == SRC_MIXED_BULK_SURFACE  # eqs. (45), (50)
+    beside_wall = False  # a wall neighbour within re (eqs. 45, 50)
+    beside_surface = False  # a free-surface fluid neighbour within re (eq. 50)
     for k in range(nbr_count[i]):
         j = nbr[base + k * stride]
         if ptype[j] == GHOST:
@@ -442,21 +456,21 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
         w = weight(r, re)
         if w > 0.0:
             uv = (vel[0, j] - ui) * rx + (vel[1, j] - vi) * ry + (vel[2, j] - wi) * rz
-            if div_form == 5 or div_form == 6:
+            if div_form == DIV_WALL_NORMAL or div_form == DIV_WALL_NORMAL_CORRECTED:
                 uv = wall_normal_term(i, j, vel[0, j] - ui, vel[1, j] - vi, vel[2, j] - wi, rx, ry, rz, ptype,
                                       normal, uv)
             div += uv / r2 * w
-            if src_form >= 2 and ptype[j] == WALL:
+            if bulk_only and ptype[j] == WALL:
                 beside_wall = True
-            if src_form == 3 and ptype[j] == FLUID and surface[j] != 0:
+            if src_form == SRC_MIXED_BULK_SURFACE and ptype[j] == FLUID and surface[j] != 0:
                 beside_surface = True
-            if div_form == 2:
+            if div_form == DIV_HS:
                 rate += weight_slope(r, re) * uv / r
         if bc[j] == EXCLUDED and not surf:
             continue
         if insulate_dry_walls and bc[j] == SURFACE and ptype[j] == WALL and ptype[i] == WALL:
             continue  # eq. (54)
-        if lap_form == 1:
+        if lap_form == LAP_HL:
             wl = laplacian_weight(r, re_lap, dim)
         else:
             wl = w if re_lap == re else weight(r, re_lap)
@@ -471,18 +485,18 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
                 val[base + count * stride] = -a
                 count += 1
     div *= d_over_n0
-    if div_form == 6 and ptype[i] == FLUID:
+    if div_form == DIV_WALL_NORMAL_CORRECTED and ptype[i] == FLUID:
         ok, dc = corrected_divergence(i, pos, vel, ptype, nbr, nbr_base, nbr_count, stride, re, n0, dim, True,
                                       normal, True)
         if ok:
             div = dc
-    elif div_form == 2:
+    elif div_form == DIV_HS:
         div = rate / n0
-    if src_form == 1:
+    if src_form == SRC_ECS:
         dev = (ndens[i] - n0) / n0
         b = -rho / dt * (1.0 + abs(dev)) * div + rho / (dt * dt) * abs(dt * div) * dev
     else:
-        if src_form >= 2 and (ptype[i] == WALL or (beside_wall and not beside_surface)):
+        if bulk_only and (ptype[i] == WALL or (beside_wall and not beside_surface)):
             g = 0.0  # eqs. (45), (50)
         else:
             g = gamma
@@ -536,10 +550,11 @@ def pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride,
 
     Dummy particles carry no pressure of their own: they enter with P_j = P_i (zero normal
     gradient), so that a complete neighbourhood cancels the P_i part as on the lattice.
-    ``form`` 1: Koshizuka & Oka's (P_j - P_min); 2 (``method.pressure_gradient = "corrected"``):
-    eq. (34), (P_j - P_i) with the corrective matrix over the fluid and wall neighbours (Khayyer &
-    Gotoh 2011), exact for a linear pressure field; eq. (5) where they do not span the space;
-    3 (``"difference"``): eq. (39), (P_j - P_i) without the matrix. ``p_repulsion``: the pressure of
+    ``form`` (:mod:`mpsflow.models`) GRAD_MINIMUM: Koshizuka & Oka's (P_j - P_min); GRAD_CORRECTED
+    (``method.pressure_gradient = "corrected"``): eq. (34), (P_j - P_i) with the corrective matrix
+    over the fluid and wall neighbours (Khayyer & Gotoh 2011), exact for a linear pressure field;
+    eq. (5) where they do not span the space; GRAD_DIFFERENCE: eq. (39), (P_j - P_i) without the
+    matrix. ``p_repulsion``: the pressure of
     (5)'s P_i term, (P_j - P_i) + 2 P~_i (eq. 41); P_i itself for the paper's (5).
     """
     if ptype[i] != FLUID:
@@ -549,7 +564,7 @@ def pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride,
     zi = pos[2, i]
     pi = pressure[i]
     base = nbr_base[i]
-    if form == 2:
+    if form == GRAD_CORRECTED:
         ok, cxx, cxy, cxz, cyy, cyz, czz = corrective_matrix(i, pos, ptype, nbr, nbr_base, nbr_count, stride, re,
                                                              n0, dim, True)
         if ok:
@@ -572,13 +587,13 @@ def pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride,
                     sz += f * rz
             return ((cxx * sx + cxy * sy + cxz * sz) / n0, (cxy * sx + cyy * sy + cyz * sz) / n0,
                     (cxz * sx + cyz * sy + czz * sz) / n0)
-        form = 0
+        form = GRAD_SYMMETRIC
     p_own = pi
-    if form == 0 and p_repulsion != pi:  # eq. (41): (P_j - P_i) + 2 P~_i; dummies (P_j = P_i) 2 P~_i
+    if form == GRAD_SYMMETRIC and p_repulsion != pi:  # eq. (41): (P_j - P_i) + 2 P~_i; dummies (P_j = P_i) 2 P~_i
         pi = 2.0 * p_repulsion - pi
-    if form == 1:  # Koshizuka & Oka: P_j - min P over the neighbourhood
+    if form == GRAD_MINIMUM:  # Koshizuka & Oka: P_j - min P over the neighbourhood
         pi = -pressure_minimum(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride, re)
-    elif form == 3:  # eq. (39): P_j - P_i
+    elif form == GRAD_DIFFERENCE:  # eq. (39): P_j - P_i
         pi = -pi
     gx = 0.0
     gy = 0.0
@@ -594,7 +609,7 @@ def pressure_gradient(i, pos, pressure, ptype, nbr, nbr_base, nbr_count, stride,
         r2 = rx * rx + ry * ry + rz * rz
         w = weight(math.sqrt(r2), re)
         if w > 0.0 and r2 > 0.0:
-            pj = (p_own if form == 0 else -pi) if t == DUMMY else pressure[j]
+            pj = (p_own if form == GRAD_SYMMETRIC else -pi) if t == DUMMY else pressure[j]
             f = (pj + pi) / r2 * w
             gx += f * rx
             gy += f * ry

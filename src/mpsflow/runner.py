@@ -145,7 +145,7 @@ def check_stability(sim: Simulation, st) -> None:
     if cause is None:
         return
     hint = ""
-    if pm.gradient_form == 0 and cause.startswith(("speed", "non-finite")):
+    if sim.case.method["pressure_gradient"] == "symmetric" and cause.startswith(("speed", "non-finite")):
         hint = (". The paper's symmetric gradient pumps the pressure at fine spacings (docs/method.md): try a "
                 "smaller time.dt, a smaller method.gamma or method.pressure_gradient = \"minimum\"")
     p = sim.fetch()

@@ -21,12 +21,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import threads
-from .config import GRADIENTS, Case
+from . import models, threads
+from .config import Case
 from .geometry import Domain
 from .neighbours import CellGrid
 from .lattice import LatticeConstants, lattice_constants
 from .particles import FLUID, GHOST, ParticleSet
+
+LAP_HL = models.code("laplacian", "hl")
 
 STAGES = ("neighbours", "viscosity", "predict", "number_density", "ppe_assemble", "ppe_solve",
           "correct", "shift", "escape")
@@ -47,12 +49,6 @@ class StepStats:
     neighbour_rebuilds: int = 0
     neighbour_list_reused: bool = False  # this step ran on an earlier step's list (Verlet reuse)
     projection_passes: int = 0  # t = 0 only: the passes of eq. (53) (method.initial_pressure = "projected")
-
-
-#: method.divergence -> the kernels' ``div_form`` (:func:`mpsflow.operators.ppe_equation`): 0 eq. (16),
-#: 2 eq. (31), 5 eq. (48), 6 eq. (48) at the walls and (49) at the fluid (1, 3, 4 were divergences
-#: that left the product; their numbers are not reused)
-DIVERGENCE_FORMS = {"paper": 0, "hs": 2, "wall_normal": 5, "wall_normal_corrected": 6}
 
 
 @dataclass
@@ -80,14 +76,14 @@ class Parameters:
     restitution: float
     courant_max: float
     reorder_interval: int
-    gradient_form: int  # 0: (P_j + P_i) docs/method.md eq. 5; 1: (P_j - P_min); 2: corrected, eq. 34; 3: eq. 39
+    gradient_form: int  # the kernels' codes of the models (mpsflow.models): method.pressure_gradient
     matrix_dtype: str = "float32"  # storage of the PPE off-diagonal entries
     solver: str = "mg_cg"  # mg_cg, jacobi_cg or cg
     mg_particle_level: str = "additive"  # additive or v_cycle (solver mg_cg)
     solve_surface: bool = False  # method.free_surface = "mirror": surface particles' pressure solved
-    divergence_form: int = 0  # PPE source: DIVERGENCE_FORMS
-    source_form: int = 0  # PPE source: 0 mixed, eq. (13); 1 error-compensating, eq. (32); 2 mixed in the bulk, eq. (45); 3 eq. (50)
-    laplacian_form: int = 0  # PPE matrix: 0 the paper's Laplacian (6); 1 higher-order, eq. (33)
+    divergence_form: int = 0  # method.divergence
+    source_form: int = 0  # method.source
+    laplacian_form: int = 0  # method.laplacian
     insulate_dry_walls: bool = False  # method.dry_walls = "insulated": eq. (54)
     shifting: bool = False  # method.shifting = "fickian": eqs. (37), (38) after the correction
     shifting_coef: float = 0.0  # A l0 dt of eq. (37) [m s]
@@ -131,12 +127,12 @@ class Parameters:
     @property
     def ppe_lap_coef(self) -> float:
         """c of the PPE matrix: 2D/(n0 λ) of eq. (6), or the higher-order Laplacian's 2D/Σ K r² (33)."""
-        return self.consts.hl_coef if self.laplacian_form == 1 else self.lap_coef
+        return self.consts.hl_coef if self.laplacian_form == LAP_HL else self.lap_coef
 
     @property
     def ppe_n0_lap(self) -> float:
         """The lattice's Σ of the PPE matrix's kernel (the mirror surface's fill, eq. 6 or 33)."""
-        return self.consts.n0_hl if self.laplacian_form == 1 else self.consts.n0_lap
+        return self.consts.n0_hl if self.laplacian_form == LAP_HL else self.consts.n0_lap
 
     @property
     def skin(self) -> float:
@@ -174,11 +170,11 @@ class Parameters:
             collision=m["collision"], collision_dist=m["collision_distance"] * l0,
             restitution=m["restitution"], courant_max=m["courant_max"],
             reorder_interval=m["reorder_interval"],
-            gradient_form=GRADIENTS.index(m["pressure_gradient"]),
+            gradient_form=models.code("pressure_gradient", m["pressure_gradient"]),
             matrix_dtype=m["matrix_precision"], solver=m["solver"],
             mg_particle_level=m["multigrid_particle_level"], solve_surface=m["free_surface"] == "mirror",
-            divergence_form=DIVERGENCE_FORMS[m["divergence"]],
-            source_form=("mixed", "ecs", "mixed_bulk", "mixed_bulk_surface").index(m["source"]), laplacian_form=("paper", "hl").index(m["laplacian"]),
+            divergence_form=models.code("divergence", m["divergence"]), source_form=models.code("source", m["source"]),
+            laplacian_form=models.code("laplacian", m["laplacian"]),
             insulate_dry_walls=m["dry_walls"] == "insulated",
             shifting=m["shifting"] == "fickian", shifting_coef=m["shifting_coefficient"] * l0 * case.time["dt"],
             shifting_cap=m["shifting_cap"] * l0,
@@ -218,7 +214,7 @@ class Simulation:
             from .backends import make_backend
 
             self.backend = make_backend("cpu")
-        if self.params.divergence_form in (5, 6) and self.particles.normal is None:  # eq. (48)'s normals (eqs. 46, 47);
+        if models.needs(self.case.method, models.WALL_NORMALS) and self.particles.normal is None:  # eqs. (46), (47);
             # a checkpoint carries them
             from .normals import rigid_groups, solid_normals
 
