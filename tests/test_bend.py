@@ -17,8 +17,7 @@ PAPER = {"h058": (992_082, 1_386_321), "h068": (1_170_148, 1_564_387), "h078": (
 
 @pytest.mark.parametrize("name", sorted(PAPER))
 def test_particle_counts_against_table_1(cases_dir, name):
-    """Fluid within 2 % of the paper at l0 = 0.015 (measured +1.9 %, -0.3 %, +1.9 %: the lattice
-    fills 159 x 163 points in plan where the paper has 158 x 161)."""
+    """Fluid within 2 % of the paper at l0 = 0.015."""
     case = load_case(cases_dir / "bend" / f"{name}.toml")
     p, _ = build_particles(case)
     c = p.counts()

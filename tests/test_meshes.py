@@ -128,7 +128,7 @@ def test_no_fluid_inside_a_solid_and_mesh_placement(tmp_path):
     assert s[p.body == 1].max() < 0.5 * l0
     assert np.all(p.ptype[p.body == 1] != FLUID) and (p.body == 1).sum() > 0
     ring = (p.body == 1) & (p.ptype == WALL) & (p.pos[2] > 0.04) & (p.pos[2] < 0.06)  # the row at z = 0.05 m
-    assert ring.sum() >= 12  # the pier's wall layer all round, above the floor (measured 16 a row)
+    assert ring.sum() >= 12  # the pier's wall layer all round, above the floor
     floor_under = (p.body == 0) & (np.hypot(p.pos[0] - 0.25, p.pos[1] - 0.25) < 0.06 - 3 * l0)
     assert not floor_under.any()  # the floor under the pier's core is too deep to be a layer
     block = [0.4, 0.5, 0.3]
@@ -180,7 +180,7 @@ def test_close_packed_fill_is_complete_beside_a_slanted_wall(tmp_path, cases_dir
     """The shipped still tanks' close-packed fill against a slope (a [[solid]] mesh): the solid's
     wall and dummy particles are on the fill's lattice (docs/method.md §5), so the number density
     of every fluid particle within 2.5 l0 of the slope, its corners with the tank's walls included,
-    is within 0.97-1.04 n0 (measured 0.98-1.03); no fluid particle lies closer than l0 / 2 to
+    is within 0.97-1.04 n0; no fluid particle lies closer than l0 / 2 to
     the surface. With the solid on the square lattice it was 0.68-1.23 n0 (2D), 0.79-1.17 (3D)."""
     from mpsflow.config import load_case
 
@@ -229,8 +229,7 @@ def test_still_tank_with_a_slanted_or_curved_wall_stays_still(tmp_path, cases_di
     """The shipped 2D still tank (close-packed fluid, P = 0 half a spacing above the top) with a
     slope rising to the right wall, or a cylinder (r = 5 l0) in the water: after 1 s the pressure
     of particles deeper than 3 l0 (mean over 0.9-1 s) is within 3 % of rho g (H - z), none is
-    lost, and no particle has moved more than 0.5 l0 (measured 0.39-0.41 l0, as in the tank
-    without a solid: the top corners' particles; errors 0.7-1.2 %). With the solid's particles on
+    lost, and no particle has moved more than 0.5 l0. With the solid's particles on
     the square lattice (the fill's holes beside it, docs/method.md §5) the slopes' fluid settled
     by 0.50 / 0.95 / 0.75 / 0.53 l0 and the cylinder's by 0.70 l0 (its error 2.8 %)."""
     r = _still_tank_with_solid(tmp_path, cases_dir, solid)

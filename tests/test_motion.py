@@ -107,9 +107,8 @@ def _lift_noise(divergence):
 def test_a_lifted_gate_does_not_shake_the_reservoir_with_the_wall_normal_divergence():
     """A wall sliding past the water is not compression (docs/method.md eq. 48). With the paper's
     divergence (16) the gate's particles passing the water's rows make the whole reservoir's
-    pressure swing every l0 of lift (the back wall's noise 0.40 measured; Lobovský's reservoir
-    drops to P = 0 every 1.4 ms); with 'wall_normal' 0.12 at the same mean level (1902 against
-    1931 Pa)."""
+    pressure swing every l0 of lift (Lobovský's reservoir drops to P = 0 at that rate); with
+    'wall_normal' the swing is far smaller at the same mean level."""
     paper, normal = _lift_noise("paper"), _lift_noise("wall_normal")
     print(paper, normal)
     assert paper["noise"] > 0.3  # the artefact this guards against is there in (16)
@@ -391,10 +390,9 @@ def test_a_gate_holds_its_reservoir_at_rest_only_with_insulated_dry_walls(cases_
     """Lobovský's H = 0.6 m reservoir behind its gate (a slab 3 l0 thick, l0 = H/60), at t = 0
     (the first step's PPE, nothing moved yet): with the paper's wall rows (method.dry_walls =
     'grounded') the floor's wall layer under the gate and the gate itself carry P = 0 from the dry
-    floor and the gate's dry face into the reservoir, which starts far below hydrostatic (measured
-    27 % on average below 3 l0, up to 81 % beside the gate); with 'insulated' (docs/method.md eq. 54)
-    the wall rows leave their dry neighbours out and the reservoir starts within 7 % on average
-    (measured 5.0 %, the still tank's single solve 2.0 %) and within 20 % everywhere (13 %)."""
+    floor and the gate's dry face into the reservoir, which starts far below hydrostatic; with
+    'insulated' (docs/method.md eq. 54) the wall rows leave their dry neighbours out and the
+    reservoir starts within 7 % on average and within 20 % everywhere."""
     from paper_scheme import load_case
     from mpsflow.validation.analysis import start_pressure_error
 

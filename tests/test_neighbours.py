@@ -67,8 +67,8 @@ def test_speed_sized_skin_and_list_reuse_change_only_rounding():
     """The list's skin follows the largest speed (Parameters.skin_for) instead of the fixed
     2 C_max l0, and a list is kept while no particle has moved half its skin (Verlet reuse). Against
     a run that builds a full-skin list every step (2D dam break, 300 steps): the same flow to
-    rounding (positions within 1e-6 l0, pressure within 1e-5 of its maximum; measured 2e-8 and
-    6e-7, the PPE tolerance is 1e-7), lists reused in part of the steps, a shorter list."""
+    rounding (positions within 1e-6 l0, pressure within 1e-5 of its maximum; the PPE tolerance
+    is 1e-7), lists reused in part of the steps, a shorter list."""
     sims = [make_simulation(load_case(CASES / "dambreak_2d.toml")) for _ in range(2)]
     fixed = sims[1].params
     fixed.skin_for = lambda speed, floor=True: fixed.skin

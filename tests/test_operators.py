@@ -101,9 +101,9 @@ def test_laplacian_of_quadratic_field(dim):
 
 def test_gradient_on_jittered_lattice():
     """Off the lattice eq. (5) is not exact. With ±0.05 l0 jitter and P = 3x + 5y + 1 on a 0.3 m block:
-    the 'minimum' form (P_j - P_min) stays within 20 % (measured 14 %); the paper's symmetric form
+    the 'minimum' form (P_j - P_min) stays within 20 %; the paper's symmetric form
     (P_j + P_i) carries a zeroth-order term P_i Σ r W / r² that is large against the gradient
-    (measured 540 %) — the reason the symmetric form is noisy in disordered flow (docs/method.md)."""
+    — the reason the symmetric form is noisy in disordered flow (docs/method.md)."""
     sim = make_simulation(_block_case(2))
     s, pm, p = sim.state, sim.params, sim.particles
     rng = np.random.default_rng(1)
@@ -203,8 +203,7 @@ def test_ppe_matrix_symmetric_and_solution_matches_direct_solve():
 def test_float32_matrix_storage_changes_the_pressure_by_rounding_only():
     """method.matrix_precision = float32 (the default) stores the PPE off-diagonals in float32.
     On one disordered state: the entries within float32 rounding (6e-8 relative) of the float64
-    ones, the matrix still exactly symmetric, and the pressure within 1e-5 of the float64 matrix's
-    (measured 2e-6 in the 3D dam break, docs/performance.md)."""
+    ones, the matrix still exactly symmetric, and the pressure within 1e-5 of the float64 matrix's."""
     raw = {
         "case": {"dimension": 2, "spacing": 0.01},
         "time": {"dt": 0.0005, "end_time": 0.05},
@@ -322,9 +321,8 @@ def test_mirror_free_surface_rows(dim):
 def test_surface_layer_pressure_hydrostatic_with_mirror(dim):
     """Still water, mean over 0.15-0.2 s of the particles that started in the top layer, in units of
     ρ g (H - z) = ρ g × half a layer spacing. With P = 0 on the surface particles (the paper's
-    condition) it is near zero (measured 0.09 in 2D, 0.29 in 3D, where some have sunk and count as
-    inner); with 'mirror', P = 0 half a spacing above the top layer, it is hydrostatic within 15 %
-    (measured 1.08, 1.05)."""
+    condition) it is near zero; with 'mirror', P = 0 half a spacing above the top layer, it is
+    hydrostatic within 15 %."""
     out = {}
     for surface in ("particles", "mirror"):
         sim = make_simulation(_still_block(dim, surface))

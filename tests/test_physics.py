@@ -27,8 +27,7 @@ def load_case(path, overrides=(), spacing=None):
 def test_hydrostatic_pressure(cases_dir, name, tol):
     """Still tank, 1 s, close-packed fluid lattice and P = 0 half a spacing above the top layer
     (method.free_surface = 'mirror'; the shipped cases): pressure of particles deeper than 3 l0
-    (mean over 0.9–1 s) within 3 % of rho g (H - z), measured 0.98 % (2D), 0.44 % (3D); no particle
-    moves more than 0.5 l0, measured at most 0.40 l0 (2D), 0.36 l0 (3D). (With the paper's P = 0
+    (mean over 0.9–1 s) within 3 % of rho g (H - z); no particle moves more than 0.5 l0. (With the paper's P = 0
     on the surface particles the top two layers creep into each other and swap, up to 1.1 and
     1.5 l0: `mpsflow validate` reports both.)"""
     case = load_case(cases_dir / f"{name}.toml")
@@ -47,7 +46,7 @@ def test_hydrostatic_pressure(cases_dir, name, tol):
 
 def test_square_lattice_still_tank_shears(cases_dir):
     """The same 2D tank started on the square lattice: the unstable lattice (test_lattice.py)
-    rearranges — particles deeper than 3 l0 move more than 1 l0 (measured 1.56 l0) within 1 s."""
+    rearranges — particles deeper than 3 l0 move more than 1 l0 within 1 s."""
     case = load_case(cases_dir / "hydrostatic_2d.toml", overrides=["case.fluid_lattice=square"])
     r = hydrostatic_run(case)
     assert r["displacement"][r["start_depth"] > 3.0].max() > 1.0
@@ -84,9 +83,8 @@ def test_column_onset_series_is_the_released_column():
 def test_collapse_onset_against_potential_flow(cases_dir, name, a, H, divisions, t):
     """The dam break's first steps (2D: l0 = a/20, 2 ms, 7 steps; 3D, whose block spans the tank's
     width, so the same problem with a = H: a/18, 8 steps; the fluid has moved < 0.01 l0): the PPE's
-    pressure against the exact t = 0+ field within 1 % of rho g H RMS (measured 0.26 % / 0.69 %),
-    the column's mean acceleration within 2 % (measured 0.75 / 1.1 % along x, 0.09 / 0.13 % up;
-    `mpsflow validate` shows the convergence with l0)."""
+    pressure against the exact t = 0+ field within 1 % of rho g H RMS,
+    the column's mean acceleration within 2 %."""
     case = load_case(cases_dir / f"{name}.toml", spacing=a / divisions)
     r = column_onset_run(case, t)
     assert r["H"] == pytest.approx(H) and r["a"] == pytest.approx(a)
@@ -170,10 +168,9 @@ def _push(cases_dir, divisions, ov):
 @pytest.mark.physics
 def test_the_wall_normal_divergence_keeps_most_of_the_push_and_the_still_tank(cases_dir):
     """method.divergence = 'wall_normal' (eq. 48: no slip of the water along a wall read as
-    compression): the push at 8 ms within 2 % at a/30 (measured +0.5 %, the paper's −5.3 %), at a/60
-    less than a third of the paper's deficit (measured −4.9 % against −15.9 %), and the shipped
-    still tank within 3 % of hydrostatic with every particle within 0.5 l0 (measured 1.03 %,
-    0.39 l0; docs/notes/pressure/remedies.md, variant wn)."""
+    compression): the push at 8 ms within 2 % at a/30, at a/60
+    less than a third of the paper's deficit, and the shipped
+    still tank within 3 % of hydrostatic with every particle within 0.5 l0."""
     ov = ['method.divergence="wall_normal"']
     rel, r = _push(cases_dir, 30, ov)
     fine, _ = _push(cases_dir, 60, ov)
@@ -193,10 +190,9 @@ WALL_NORMAL_CURE = ['method.divergence="wall_normal_corrected"', 'method.source=
 def test_the_bulk_surface_source_keeps_a_3d_still_tank_still(cases_dir):
     """method.source = 'mixed_bulk_surface' (docs/method.md eq. 50) with the wall-normal corrected
     divergence: a 3D still tank (close-packed, 0.1 m square, 0.08 m deep, l0 = 1 cm) keeps every
-    particle within 0.5 l0 for 0.6 s and its pressure within 3 % of hydrostatic (measured 0.40 l0,
-    1.5 %); with eq. (45), which drops the density term beside the walls up to the free surface,
-    the surface layer slides along the walls (measured 0.68 l0 here; 1.29 l0 in the quick
-    report's tank in 1 s)."""
+    particle within 0.5 l0 for 0.6 s and its pressure within 3 % of hydrostatic; with eq. (45),
+    which drops the density term beside the walls up to the free surface, the surface layer slides
+    along the walls."""
     W = 0.1
     tank = [f"tank.inner_max=[{W}, {W}, 0.2]", f"fluid.0.max=[{W}, {W}, 0.08]",
             f"pressure_probe.0.position=[{W / 2}, {W / 2}, 0.005]", f"level_gauge.0.position=[{W / 2}, {W / 2}]"]
@@ -213,10 +209,9 @@ def test_the_bulk_surface_source_keeps_a_3d_still_tank_still(cases_dir):
 def test_the_push_within_two_percent_at_a30_and_a60(cases_dir):
     """The push target: the push at 8 ms within 2 % at a/30 and a/60, with
     method.divergence = 'wall_normal_corrected' (eq. 49: (44) at the fluid, a wall's relative
-    velocity along its normal) and method.source = 'mixed_bulk_surface' (eq. 50): measured +1.4 %
-    and +0.8 %, as with 'mixed_bulk' (eq. 45) (wall_normal + mixed_bulk: +2.4 % and +2.1 %; the paper's -5.3 % and -15.9 %;
-    docs/notes/pressure/remedies.md); the shipped still tank within 3 % of hydrostatic and 0.5 l0
-    (measured 0.35 %, 0.39 l0; with eq. 45 0.48 %, 0.47 l0)."""
+    velocity along its normal) and method.source = 'mixed_bulk_surface' (eq. 50), as
+    with 'mixed_bulk' (eq. 45) (docs/notes/pressure/remedies.md holds the measurements); the
+    shipped still tank within 3 % of hydrostatic and 0.5 l0."""
     rel, r = _push(cases_dir, 30, WALL_NORMAL_CURE)
     fine, _ = _push(cases_dir, 60, WALL_NORMAL_CURE)
     still = hydrostatic_run(load_case(cases_dir / "hydrostatic_2d.toml", overrides=WALL_NORMAL_CURE))
@@ -232,12 +227,11 @@ QUIET = ["method.sound_speed=20.0", "method.bulk_viscosity=0.3", "method.gamma=0
 @pytest.mark.physics
 def test_the_quiet_bundle_meets_the_push_with_the_wall_normal_divergence(cases_dir):
     """The small compressibility with its bulk viscosity and γ = 0.003 (docs/method.md eqs. 51, 52;
-    the quietest bundle of docs/notes/pressure/remedies.md) leaves the push at 8 ms short at a/60
-    (measured −5.1 %); with method.divergence = 'wall_normal_corrected' (eq. 49) it is within
-    the 2 % target at a/30 and a/60 (measured +0.0 % and +0.6 %), with the shipped still tank
-    within 3 % of hydrostatic and 0.5 l0 (measured 1.13 %, 0.39 l0). Either half of (49) does it
-    here: with (49)'s fluid rows reduced to (48) +0.3 / +1.0 %, with (44) at the fluid and (16) at
-    the walls, no normals, −0.5 / −0.8 %; with neither, the paper's divergence, the test fails."""
+    the quietest bundle of docs/notes/pressure/remedies.md) leaves the push at 8 ms short at a/60;
+    with method.divergence = 'wall_normal_corrected' (eq. 49) it is within the 2 % target at a/30
+    and a/60, with the shipped still tank within 3 % of hydrostatic and 0.5 l0. Either half of
+    (49) does it here ((49)'s fluid rows reduced to (48), or (44) at the fluid and (16) at the
+    walls with no normals); with neither, the paper's divergence, the test fails."""
     cure = [*QUIET, 'method.divergence="wall_normal_corrected"']
     rel, r = _push(cases_dir, 30, cure)
     fine, _ = _push(cases_dir, 60, cure)

@@ -235,10 +235,10 @@ def test_the_projected_start_gives_the_released_column_its_push_under_the_sound_
 def test_hydrostatic_pressure_balances_the_gradient_on_the_square_lattice_not_the_close_packed():
     """The step's gradient (eq. 5) with the exact hydrostatic pressure on the shipped 2D still tank
     (P = 0 half a layer above the top layer): on the square lattice it holds the water up,
-    g − ⟨∇P⟩/ρ within 0.1 g everywhere (measured at most 0.06 g, at the surface) and within
+    g − ⟨∇P⟩/ρ within 0.1 g everywhere and within
     0.005 g in the interior; on the close-packed lattice the columns beside the side walls, which
     alternate between nearer and farther than l0 from the wall layer, are pushed by more than g on average
-    (measured 1.7 g, up to 11 g): the measured reason why the projected start, which finds the
+   : the measured reason why the projected start, which finds the
     pressure that balances (5), is refused there (docs/method.md, 'The pressure at t = 0')."""
     from mpsflow.validation.analysis import hydrostatic_imbalance
 
@@ -255,8 +255,7 @@ def test_hydrostatic_pressure_balances_the_gradient_on_the_square_lattice_not_th
 @pytest.mark.parametrize("dim", [2, 3])
 def test_the_projected_start_of_still_water_on_the_square_lattice_is_hydrostatic(dim):
     """The shipped still tanks on the square lattice with c = 20 m/s: the projected t = 0 pressure
-    (eq. 53) within 1 % of ρ g (h - z) on average below 3 l0 (measured 0.07 % in 2D, 0.2 % in 3D;
-    the plain solve is 1.1 % / 9.9 % off there, asserted above 1 % as the measured reason), and the
+    (eq. 53) within 1 % of ρ g (h - z) on average below 3 l0, and the
     close-packed lattice, where the projection leaves still water far from hydrostatic, refused
     naming the key."""
     from mpsflow.validation.analysis import start_pressure_error
@@ -313,12 +312,11 @@ def _ringing_decay(t, p) -> tuple[float, float]:
 def test_the_bulk_viscosity_damps_the_ringing_of_the_artificial_sound():
     """docs/method.md eq. (52): a water column started out of balance rings at its acoustic period
     4 H / c (the depth's quarter wave, k = π / 2H); a bulk viscosity nu_b adds the decay rate
-    nu_b k² / 2 of a damped sound wave. Measured on the shipped still tank (c = 20 m/s, dt = 1 ms):
+    nu_b k² / 2 of a damped sound wave. On the shipped still tank (c = 20 m/s, dt = 1 ms):
     the period within 15 % of 4 H / c = 50 ms with and without it; the decay added by
-    nu_b = 1 m²/s between 0.5 and 1.2 times nu_b k² / 2 = 19.7 /s (measured 0.72: the particles'
-    Laplacian and the surface a spacing off the continuum's), and the column settles back to the
+    nu_b = 1 m²/s between 0.5 and 1.2 times nu_b k² / 2 = 19.7 /s, and the column settles back to the
     hydrostatic pressure. Break-checked: with (52)'s coefficient but the last pressure in place of
-    the remembered one the water is only stiffer (its period falls to 29 ms) and the test fails."""
+    the remembered one the water is only stiffer (a shorter period) and the test fails."""
     t0, p0 = _ringing_tank(0.0)
     t1, p1 = _ringing_tank(1.0)
     rate0, period0 = _ringing_decay(t0, p0)
@@ -361,7 +359,7 @@ def test_moving_mean_and_noise_of_a_known_signal():
     assert r["noise"] == pytest.approx(10.0 / np.sqrt(2.0) / 100.0, rel=0.01)
     assert r["level"] == pytest.approx(100.0, rel=1e-3)
     ramp = pressure_noise(t, 50.0 + 1000.0 * t, 0.01)
-    assert ramp["noise"] < 1e-3  # (window edges on the sample grid: measured 7e-5)
+    assert ramp["noise"] < 1e-3  # (window edges on the sample grid)
     assert wet_from(t, np.where(t > 0.1, p, 0.0), 0.01) == pytest.approx(0.1, abs=0.006)
     assert wet_from(t, np.zeros_like(t), 0.01) is None
 
@@ -421,8 +419,8 @@ def test_shifting_moves_a_crowded_particle_apart_and_keeps_the_surface():
 def test_the_paper_gradient_overshoots_the_projection_on_a_disordered_lattice():
     """Why the paper's pressure alternates step to step (docs/method.md §7, tools/projection_transfer.py):
     on a lattice jittered by ±0.1 l0, one projection with the symmetric gradient (5) multiplies
-    some divergence modes by less than −1 (measured −5.4: they flip sign and grow every step); with
-    the corrected gradient (34) every mode is damped or flipped by at most 0.5 (measured −0.33),
+    some divergence modes by less than −1; with
+    the corrected gradient (34) every mode is damped or flipped by at most 0.5,
     and on the perfect lattice the paper's does not overshoot (−0.005)."""
     import importlib.util
 

@@ -185,10 +185,9 @@ def test_validate_quick_part_writes_a_report_from_its_runs(tmp_path, monkeypatch
     """The CI part of `mpsflow validate --quick`: hydrostatics 2D and Ritter's dry bed, under the
     paper's scheme (the default's thin front is past Ritter's tolerance: its committed report).
 
-    Ritter (l0 = h0/25, 0.5 s <= t <= 1 s) must pass its tolerances (measured: profile RMS 4.1 % of
-    h0, dam-site depth 6.6 %, front 4.2 % from Ritter's depth-l0 position); the still tank must pass
+    Ritter (l0 = h0/25, 0.5 s <= t <= 1 s) must pass its tolerances; the still tank must pass
     (pressure 0.98 %, every particle within 0.40 l0), and its comparison run with the paper's P = 0
-    on the surface particles is reported without a verdict (measured 1.1 l0)."""
+    on the surface particles is reported without a verdict."""
     monkeypatch.chdir(cases_dir.parent)
     out = tmp_path / "report"
     rc = main(["validate", "--quick", "--only", "hydrostatic_2d,ritter", "--out", str(out), "--scheme", "paper"])

@@ -37,8 +37,8 @@ from .particles import DUMMY, FLUID, WALL, ParticleSet
 CLEARANCE = 0.7  # close-packed fluid points keep at least this many l0 from wall and dummy particles
 
 
-# Memory of a run per particle (all arrays, neighbour list and PPE matrix, float64), measured
-# on the 3D benchmark case (~1.2 kB) and the 2D dam break (~0.5 kB), with a margin.
+# Memory of a run per particle (all arrays, neighbour list and PPE matrix, float64): an upper bound,
+# with a margin over docs/performance.md's "Memory per particle".
 BYTES_PER_PARTICLE = {2: 700, 3: 1500}
 
 

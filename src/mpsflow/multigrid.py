@@ -14,9 +14,8 @@ correction; the sweep before starts from zero; two coarse corrections on the fir
 ('v_cycle') or, the default, 'additive': M = ω D^-1 + P M_c P^T, the Jacobi term and the coarse
 correction of the same vector, which needs no product with the particle matrix. Either way M is a
 fixed symmetric positive operator, so CG with M converges like CG. The setup is one pass over the
-matrix per step plus the small coarse products, in parallel. Measured on the 3D dam break
-(323,520 particles): 29.5 (additive, W on the first stencil level) or 22 (V-cycle, before the W)
-instead of ~150 Jacobi-PCG iterations per step, the additive steps faster, docs/performance.md.
+matrix per step plus the small coarse products, in parallel. docs/performance.md compares its
+iterations and time per step with Jacobi-PCG's.
 
 Stencil slots: s = 9 (dz + 1) + 3 (dy + 1) + (dx + 1) for the neighbour cell at offset
 (dx, dy, dz); slot 13 is the cell itself. Inactive cells (no inner particle) are identity rows.
@@ -39,20 +38,17 @@ from .operators import INNER
 
 SELF = 13
 # Damping of the Jacobi sweeps. A = -<lap> is diagonally dominant, so D^-1 A has its eigenvalues
-# in (0, 2] and any ω < 1 keeps the smoother convergent and the V-cycle SPD. Measured on the 3D dam
-# break at l0 = 1 cm (152,643 particles, steps 10-40): 22.4 PPE it/step at 2/3, 21.0 at 0.8,
-# 20.2 at 0.9.
+# in (0, 2] and any ω < 1 keeps the smoother convergent and the V-cycle SPD; 0.9 took the fewest
+# iterations of the values tried (docs/performance.md, "Multigrid smoother damping").
 OMEGA = 0.9
-# Weight of the Jacobi term of the additive particle level, M = ω D^-1 + P M_c P^T. Measured on
-# the 3D dam break (323,520 particles, step 20, one PPE): 48 / 49 / 51 / 52 / 55 / 58 iterations
-# at ω = 0.5 / 0.7 / 0.9 / 1.1 / 1.4 / 1.8; fastest solve at 0.7.
+# Weight of the Jacobi term of the additive particle level, M = ω D^-1 + P M_c P^T: the fastest
+# solve of the values tried (docs/performance.md, "Five changes to the step").
 OMEGA_ADDITIVE = 0.7
 COARSEST = 100  # active cells at or below which a level is solved exactly (dense inverse)
 # Coarse corrections per cycle on each stencil level, finest first (beyond the tuple: 1). Two on the
 # first stencil level (a W-cycle there, V below): the coarse problem on the cells is solved more
-# accurately for the price of a few cheap stencil products. Measured on the 3D dam
-# break (323,520 particles, three PPEs from step 21, additive particle level): 34 -> 29 CG
-# iterations, solve 4 % faster; two on every level: 28 (docs/performance.md).
+# accurately for the price of a few cheap stencil products: fewer CG iterations and a faster solve
+# than one (docs/performance.md).
 CORRECTIONS = (2,)
 
 

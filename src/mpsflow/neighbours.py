@@ -74,10 +74,9 @@ def scan_neighbours(i, pos, ptype, cell_start, sorted_idx, ox, oy, oz, inv_w, nx
 
     Neighbours are the particles j != i within sqrt(r2max), visited cell by cell in a fixed
     order: the 3 x 3 rows of cells around i's, each row's three cells as one contiguous range of
-    the cell-sorted particles (9 loops instead of 27: 16 % faster), less the rows and end cells
-    that lie out of reach of i (the same list in the same order; a list build in the 3D benchmark
-    75 -> 60 ms). Returns the full count (which
-    may exceed capacity: the caller checks). Dummy and lost particles get no list: no stage sums
+    the cell-sorted particles (9 loops instead of 27), less the rows and end cells that lie out
+    of reach of i (the same list in the same order; docs/performance.md times both). Returns the
+    full count (which may exceed capacity: the caller checks). Dummy and lost particles get no list: no stage sums
     over a dummy's neighbours (dummies only complete the sums of others, docs/method.md §5), which saves a
     quarter of the search in a typical tank.
     """
