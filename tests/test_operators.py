@@ -73,8 +73,8 @@ def test_gradient_of_linear_field_is_exact_on_lattice(dim):
     P = (coeff[:dim] * p.pos[:dim]).sum(axis=0) + 11.0
     out = np.zeros((3, p.n))
     # gradient_correction gives V = V* - (dt/rho) grad P; with dt = 1, rho = -1: V = grad P
-    k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_n,
-                          pm.d_over_n0, 0, pm.consts.n0, pm.dim, 1.0, -1.0, 0.0, np.zeros(p.n), 0.0, out)
+    k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, np.zeros(p.n), s.nbr, s.nbr_base, s.nbr_count, 1,
+                          pm.correction(form=0, dt=1.0, rho=-1.0, ds_dist=0.0, alpha=0.0), out)
     m = _interior(sim, 2.5 * sim.case.l0)
     assert m.sum() > 50
     err = np.abs(out[:dim, m] - coeff[:dim]).max()
@@ -115,8 +115,8 @@ def test_gradient_on_jittered_lattice():
     errs = []
     for form in (0, 1):
         out = np.zeros((3, p.n))
-        k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_n,
-                              pm.d_over_n0, form, pm.consts.n0, pm.dim, 1.0, -1.0, 0.0, np.zeros(p.n), 0.0, out)
+        k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, np.zeros(p.n), s.nbr, s.nbr_base, s.nbr_count, 1,
+                              pm.correction(form=form, dt=1.0, rho=-1.0, ds_dist=0.0, alpha=0.0), out)
         rel = np.sqrt(((out[:2, m] - np.array([[3.0], [5.0]])) ** 2).sum(0)) / np.hypot(3, 5)
         errs.append(rel.mean())
     symmetric, minimum = errs

@@ -45,8 +45,8 @@ def _jitter(sim, amount, seed=1):
 def _gradient(sim, P, form):
     s, pm, p = sim.state, sim.params, sim.particles
     out = np.zeros((3, p.n))  # V = V* - (dt/rho) grad P with dt = 1, rho = -1: V = grad P
-    k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_n,
-                          pm.d_over_n0, form, pm.consts.n0, pm.dim, 1.0, -1.0, 0.0, np.zeros(p.n), 0.0, out)
+    k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, np.zeros(p.n), s.nbr, s.nbr_base, s.nbr_count, 1,
+                          pm.correction(form=form, dt=1.0, rho=-1.0, ds_dist=0.0, alpha=0.0), out)
     return out
 
 
@@ -473,8 +473,8 @@ def test_dynamic_stabilisation_parts_a_close_pair_and_conserves_momentum():
     p.pos[0, j] -= 0.3 * l0
     sim.backend.build_neighbours(s)
     out = np.zeros((3, p.n))
-    k.gradient_correction(p.pos, np.zeros((3, p.n)), np.zeros(p.n), p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1,
-                          pm.re_n, pm.d_over_n0, 0, pm.consts.n0, pm.dim, dt, 1000.0, d, np.zeros(p.n), 0.0, out)
+    k.gradient_correction(p.pos, np.zeros((3, p.n)), np.zeros(p.n), p.ptype, np.zeros(p.n), s.nbr, s.nbr_base, s.nbr_count, 1,
+                          pm.correction(form=0, dt=dt, rho=1000.0, ds_dist=d, alpha=0.0), out)
     r = 0.7 * l0
     w = pm.re_n / (0.85 * r + 0.15 * pm.re_n) - 1.0
     expect = -pm.d_over_n0 * (d - r) ** 2 / dt * w / r  # x-component at i: (r_j - r_i) = +r x
@@ -484,8 +484,8 @@ def test_dynamic_stabilisation_parts_a_close_pair_and_conserves_momentum():
     others[[i, j]] = False
     assert np.abs(out[:, others]).max() == 0.0 and np.abs(out[1:, [i, j]]).max() < 1e-15
     off = np.zeros((3, p.n))
-    k.gradient_correction(p.pos, np.zeros((3, p.n)), np.zeros(p.n), p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1,
-                          pm.re_n, pm.d_over_n0, 0, pm.consts.n0, pm.dim, dt, 1000.0, 0.0, np.zeros(p.n), 0.0, off)
+    k.gradient_correction(p.pos, np.zeros((3, p.n)), np.zeros(p.n), p.ptype, np.zeros(p.n), s.nbr, s.nbr_base, s.nbr_count, 1,
+                          pm.correction(form=0, dt=dt, rho=1000.0, ds_dist=0.0, alpha=0.0), off)
     assert np.abs(off).max() == 0.0
 
 
@@ -501,8 +501,8 @@ def test_repulsion_memory_filters_only_the_p_i_term():
 
     def grad(memory, alpha):
         out = np.zeros((3, p.n))
-        k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_n,
-                              pm.d_over_n0, 0, pm.consts.n0, pm.dim, 1.0, -1.0, 0.0, memory, alpha, out)
+        k.gradient_correction(p.pos, np.zeros((3, p.n)), P, p.ptype, memory, s.nbr, s.nbr_base, s.nbr_count, 1,
+                              pm.correction(form=0, dt=1.0, rho=-1.0, ds_dist=0.0, alpha=alpha), out)
         return out[:2, fl]
 
     g5, g39 = _gradient(sim, P, 0)[:2, fl], _gradient(sim, P, 3)[:2, fl]

@@ -188,25 +188,23 @@ def number_density_and_surface(pos, ptype, nbr, nbr_base, nbr_count, stride, re,
 
 
 @njit(parallel=True, cache=True)
-def ppe_system(pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho,
-               dt, re_lap, lap_coef, n0_lap, div_form, dim, src_form, lap_form, normal, compress, p_old,
-               insulate_dry_walls, b, row_len, col, val, diag):
+def ppe_system(pos, vel, ptype, bc, surface, ndens, normal, p_old, nbr, nbr_base, nbr_count, stride, m, b, row_len,
+               col, val, diag):
+    """Every row of the PPE (:func:`mpsflow.operators.ppe_equation`; ``m``: its PpeRow)."""
     for i in prange(ptype.shape[0]):
-        b[i], cnt, d = op.ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re,
-                                        d_over_n0, n0, gamma, rho, dt, re_lap, lap_coef, n0_lap, col, val, div_form,
-                                        dim, src_form, lap_form, normal, compress, p_old, insulate_dry_walls)
+        b[i], cnt, d = op.ppe_equation(i, pos, vel, ptype, bc, surface, ndens, normal, p_old, nbr, nbr_base,
+                                        nbr_count, stride, col, val, m)
         row_len[i] = cnt
         diag[i] = d
 
 
 @njit(parallel=True, cache=True)
-def gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form,
-                        n0, dim, dt, rho, ds_dist, memory, alpha, vel):
+def gradient_correction(pos, vel_star, pressure, ptype, memory, nbr, nbr_base, nbr_count, stride, m, vel):
     """docs/method.md eq. (14): V^{n+1} = V* - (dt/rho) <grad P^{n+1}> (fluid), plus eq. (40) where
-    ``ds_dist`` > 0 and eq. (41) where ``alpha`` > 0 (``memory`` updated); others at rest."""
+    ``m.ds_dist`` > 0 and eq. (41) where ``m.alpha`` > 0 (``memory`` updated); others at rest
+    (``m``: an :data:`mpsflow.operators.Correction`)."""
     for i in prange(ptype.shape[0]):
-        u, v, w = op.new_velocity(i, pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0,
-                                  form, n0, dim, dt, rho, ds_dist, memory, alpha)
+        u, v, w = op.new_velocity(i, pos, vel_star, pressure, ptype, memory, nbr, nbr_base, nbr_count, stride, m)
         vel[0, i] = u
         vel[1, i] = v
         vel[2, i] = w
@@ -841,12 +839,9 @@ class CpuBackend:
 
     def assemble_pressure_equation(self, s: CpuState):
         pm = s.params
-        ppe_system(s.pos_star, s.vel_star, s.p.ptype, s.bc, s.p.free_surface, s.p.number_density, s.nbr, s.nbr_base,
-                     s.nbr_count, 1, pm.re_n, pm.d_over_n0, pm.consts.n0, pm.gamma, pm.rho, pm.dt, pm.re_lap,
-                     pm.ppe_lap_coef, pm.ppe_n0_lap, pm.divergence_form, pm.dim, pm.source_form, pm.laplacian_form,
-                     normal_or_placeholder(s.p), pm.compressibility,
-                     s.p.pressure_memory if pm.bulk_relaxation > 0.0 else s.p.pressure, pm.insulate_dry_walls, s.b,
-                     s.row_len, s.col, s.val, s.diag)
+        ppe_system(s.pos_star, s.vel_star, s.p.ptype, s.bc, s.p.free_surface, s.p.number_density,
+                   normal_or_placeholder(s.p), s.p.pressure_memory if pm.bulk_relaxation > 0.0 else s.p.pressure,
+                   s.nbr, s.nbr_base, s.nbr_count, 1, pm.ppe_row(), s.b, s.row_len, s.col, s.val, s.diag)
 
     def solve_pressure(self, s: CpuState):
         pm = s.params
@@ -894,9 +889,8 @@ class CpuBackend:
         """V* - dt/rho <grad P> (eq. 14, at r*) in place of V* for the next PPE assembly; V* kept
         aside until :meth:`restore_predicted_velocity` (docs/method.md eq. 53)."""
         pm = s.params
-        gradient_correction(s.pos_star, s.vel_star, s.p.pressure, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count,
-                              1, pm.re_n, pm.d_over_n0, pm.gradient_form, pm.consts.n0, pm.dim, pm.dt, pm.rho, pm.ds_dist,
-                              s.p.pressure_memory, pm.repulsion_memory, s.vel_tmp)
+        gradient_correction(s.pos_star, s.vel_star, s.p.pressure, s.p.ptype, s.p.pressure_memory, s.nbr, s.nbr_base,
+                            s.nbr_count, 1, pm.correction(), s.vel_tmp)
         s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
 
     def restore_predicted_velocity(self, s: CpuState):
@@ -908,9 +902,8 @@ class CpuBackend:
 
     def correct_velocity_and_position(self, s: CpuState, walls=None):
         pm = s.params
-        gradient_correction(s.pos_star, s.vel_star, s.p.pressure, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count,
-                              1, pm.re_n, pm.d_over_n0, pm.gradient_form, pm.consts.n0, pm.dim, pm.dt, pm.rho, pm.ds_dist,
-                              s.p.pressure_memory, pm.repulsion_memory, s.p.vel)
+        gradient_correction(s.pos_star, s.vel_star, s.p.pressure, s.p.ptype, s.p.pressure_memory, s.nbr, s.nbr_base,
+                            s.nbr_count, 1, pm.correction(), s.p.vel)
         move(s.p.pos, s.p.vel, s.p.ptype, pm.dt, s.pos_star)  # r^{n+1} = r^n + dt V^{n+1}
         if walls is not None:  # the same positions as predict_positions gave them
             move_walls(s.p.pos, s.p.body, walls[0], walls[1], s.pos_star, s.p.vel)

@@ -235,14 +235,12 @@ def k_number_density_and_surface(pos, ptype, nbr, nbr_base, nbr_count, stride, r
 
 
 @cuda.jit(cache=True)
-def k_ppe_system(pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma, rho,
-                 dt, re_lap, lap_coef, n0_lap, div_form, dim, src_form, lap_form, normal, compress, p_old,
-                 insulate_dry_walls, b, row_len, col, val, diag):
+def k_ppe_system(pos, vel, ptype, bc, surface, ndens, normal, p_old, nbr, nbr_base, nbr_count, stride, m, b, row_len,
+                 col, val, diag):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
-        b[i], cnt, d = op.ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re,
-                                        d_over_n0, n0, gamma, rho, dt, re_lap, lap_coef, n0_lap, col, val, div_form,
-                                        dim, src_form, lap_form, normal, compress, p_old, insulate_dry_walls)
+        b[i], cnt, d = op.ppe_equation(i, pos, vel, ptype, bc, surface, ndens, normal, p_old, nbr, nbr_base,
+                                        nbr_count, stride, col, val, m)
         row_len[i] = cnt
         diag[i] = d
 
@@ -263,12 +261,10 @@ def k_clip_and_zero(pressure, bc, clip):
 
 
 @cuda.jit(cache=True)
-def k_gradient_correction(pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form,
-                          n0, dim, dt, rho, ds_dist, memory, alpha, vel):
+def k_gradient_correction(pos, vel_star, pressure, ptype, memory, nbr, nbr_base, nbr_count, stride, m, vel):
     i = cuda.grid(1)
     if i < ptype.shape[0]:
-        u, v, w = op.new_velocity(i, pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0,
-                                  form, n0, dim, dt, rho, ds_dist, memory, alpha)
+        u, v, w = op.new_velocity(i, pos, vel_star, pressure, ptype, memory, nbr, nbr_base, nbr_count, stride, m)
         vel[0, i] = u
         vel[1, i] = v
         vel[2, i] = w
@@ -999,12 +995,9 @@ class CudaBackend:
 
     def assemble_pressure_equation(self, s):
         pm = s.params
-        k_ppe_system[_blocks(s.n), TPB](s.pos_star, s.vel_star, s.ptype, s.bc, s.surface, s.ndens, *self._nbr(s),
-                                        pm.re_n, pm.d_over_n0, pm.consts.n0, pm.gamma, pm.rho, pm.dt, pm.re_lap,
-                                        pm.ppe_lap_coef, pm.ppe_n0_lap, pm.divergence_form, pm.dim, pm.source_form,
-                                        pm.laplacian_form, s.normal, pm.compressibility,
-                                        s.pmem if pm.bulk_relaxation > 0.0 else s.pressure,
-                                        pm.insulate_dry_walls, s.b, s.row_len, s.col, s.val, s.diag)
+        k_ppe_system[_blocks(s.n), TPB](s.pos_star, s.vel_star, s.ptype, s.bc, s.surface, s.ndens, s.normal,
+                                        s.pmem if pm.bulk_relaxation > 0.0 else s.pressure, *self._nbr(s),
+                                        pm.ppe_row(), s.b, s.row_len, s.col, s.val, s.diag)
 
     def solve_pressure(self, s):
         pm = s.params
@@ -1046,9 +1039,8 @@ class CudaBackend:
         """V* - dt/rho <grad P> (eq. 14, at r*) in place of V* for the next PPE assembly; V* kept
         aside until :meth:`restore_predicted_velocity` (docs/method.md eq. 53)."""
         pm = s.params
-        k_gradient_correction[_blocks(s.n), TPB](s.pos_star, s.vel_star, s.pressure, s.ptype, *self._nbr(s), pm.re_n,
-                                                 pm.d_over_n0, pm.gradient_form, pm.consts.n0, pm.dim, pm.dt, pm.rho,
-                                                 pm.ds_dist, s.pmem, pm.repulsion_memory, s.vel_tmp)
+        k_gradient_correction[_blocks(s.n), TPB](s.pos_star, s.vel_star, s.pressure, s.ptype, s.pmem, *self._nbr(s),
+                                                 pm.correction(), s.vel_tmp)
         s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
 
     def restore_predicted_velocity(self, s):
@@ -1061,9 +1053,8 @@ class CudaBackend:
     def correct_velocity_and_position(self, s, walls=None):
         pm = s.params
         nb_ = _blocks(s.n)
-        k_gradient_correction[nb_, TPB](s.pos_star, s.vel_star, s.pressure, s.ptype, *self._nbr(s), pm.re_n,
-                                        pm.d_over_n0, pm.gradient_form, pm.consts.n0, pm.dim, pm.dt, pm.rho, pm.ds_dist,
-                                        s.pmem, pm.repulsion_memory, s.vel)
+        k_gradient_correction[nb_, TPB](s.pos_star, s.vel_star, s.pressure, s.ptype, s.pmem, *self._nbr(s),
+                                        pm.correction(), s.vel)
         k_move[nb_, TPB](s.pos, s.vel, s.ptype, pm.dt, s.pos_star)
         if walls is not None:
             self._move_walls(s, walls, s.pos_star, s.vel)

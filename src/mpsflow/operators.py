@@ -11,6 +11,7 @@ only ``math`` and scalar arithmetic, so the same source compiles for both target
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 from numba.extending import register_jitable
 
@@ -32,6 +33,17 @@ LAP_HL = code("laplacian", "hl")
 
 INNER, SURFACE, EXCLUDED = 0, 1, 2
 """Boundary condition of a particle in the PPE: unknown, Dirichlet P = 0, not in the PPE."""
+
+#: The parameters of a PPE row (:func:`ppe_equation`): one record, the same for the CPU loop and
+#: the CUDA kernel (:meth:`mpsflow.timestep.Parameters.ppe_row` makes it). re: the divergence's
+#: radius; re_lap, lap_coef, n0_lap: the Laplacian's (eq. 6 or 33); div_form, src_form, lap_form:
+#: the models' codes; compress: eq. (51)'s term; insulate_dry_walls: eq. (54).
+PpeRow = namedtuple("PpeRow", ["re", "d_over_n0", "n0", "gamma", "rho", "dt", "re_lap", "lap_coef", "n0_lap",
+                               "div_form", "dim", "src_form", "lap_form", "compress", "insulate_dry_walls"])
+#: The parameters of the velocity correction (:func:`new_velocity`; Parameters.correction): the
+#: gradient's radius and ``form`` (its model's code), dt and rho of eq. (14), ds_dist of eq. (40)
+#: (0: off) and alpha of eq. (41) (0: off).
+Correction = namedtuple("Correction", ["re", "d_over_n0", "form", "n0", "dim", "dt", "rho", "ds_dist", "alpha"])
 
 
 @register_jitable
@@ -388,10 +400,10 @@ def wall_normal_term(i, j, du, dv, dw, rx, ry, rz, ptype, normal, uv):
 
 
 @register_jitable
-def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_count, stride, re, d_over_n0, n0, gamma,
-                 rho, dt, re_lap, lap_coef, n0_lap, col, val, div_form, dim, src_form, lap_form, normal, compress,
-                 p_old, insulate_dry_walls):
-    """Row i of the PPE A P = b, A = -<lap>, in one pass over i's neighbours.
+def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, normal, p_old, nbr, nbr_base, nbr_count, stride, col, val,
+                 m):
+    """Row i of the PPE A P = b, A = -<lap>, in one pass over i's neighbours (``m``: a
+    :data:`PpeRow`).
 
     Source (docs/method.md eq. 13, mixed): b_i = -(1 - γ) (ρ/Δt) <div V*>_i + γ (ρ/Δt²) (n*_i - n0) / n0,
     <div V>_i = (D/n0) Σ (V_j - V_i)·(r_j - r_i) / |r_j - r_i|² W(re) over all neighbours.
@@ -424,6 +436,8 @@ def ppe_equation(i, pos, vel, ptype, bc, surface, ndens, nbr, nbr_base, nbr_coun
     particle's row leaves out its surface wall neighbours (dry wall, P = 0) instead of taking them as
     P = 0, so that the wall layer does not carry P = 0 from a dry part of a wall to a wet one (under
     and through a gate); the paper's rows (``False``) keep them."""
+    (re, d_over_n0, n0, gamma, rho, dt, re_lap, lap_coef, n0_lap, div_form, dim, src_form, lap_form, compress,
+     insulate_dry_walls) = m
     if bc[i] != INNER:
         return 0.0, 0, 1.0
     surf = surface[i] != 0
@@ -660,12 +674,13 @@ def relax_memory(i, pressure, memory, w):
 
 
 @register_jitable
-def new_velocity(i, pos, vel_star, pressure, ptype, nbr, nbr_base, nbr_count, stride, re, d_over_n0, form, n0, dim,
-                 dt, rho, ds_dist, memory, alpha):
-    """docs/method.md eq. (14) with the gradient ``form`` (5), (34) or (39), plus the dynamic
-    stabilisation (40) where ``ds_dist`` > 0: V^{n+1} of particle i (0 for walls). ``alpha`` > 0
-    (method.repulsion_memory): (5)'s P_i term takes P~_i = alpha ``memory[i]`` + (1 - alpha) P_i,
-    eq. (41), and ``memory[i]`` becomes P~_i (fluid particles; each i reads and writes its own)."""
+def new_velocity(i, pos, vel_star, pressure, ptype, memory, nbr, nbr_base, nbr_count, stride, m):
+    """docs/method.md eq. (14) with the gradient ``m.form`` (5), (34) or (39), plus the dynamic
+    stabilisation (40) where ``m.ds_dist`` > 0: V^{n+1} of particle i (0 for walls); ``m``: a
+    :data:`Correction`. ``m.alpha`` > 0 (method.repulsion_memory): (5)'s P_i term takes P~_i =
+    alpha ``memory[i]`` + (1 - alpha) P_i, eq. (41), and ``memory[i]`` becomes P~_i (fluid
+    particles; each i reads and writes its own)."""
+    re, d_over_n0, form, n0, dim, dt, rho, ds_dist, alpha = m
     p_rep = pressure[i]
     if alpha > 0.0 and ptype[i] == FLUID:
         p_rep = alpha * memory[i] + (1.0 - alpha) * pressure[i]

@@ -26,6 +26,7 @@ from .config import Case
 from .geometry import Domain
 from .neighbours import CellGrid
 from .lattice import LatticeConstants, lattice_constants
+from .operators import Correction, PpeRow
 from .particles import FLUID, GHOST, ParticleSet
 
 LAP_HL = models.code("laplacian", "hl")
@@ -133,6 +134,24 @@ class Parameters:
     def ppe_n0_lap(self) -> float:
         """The lattice's Σ of the PPE matrix's kernel (the mirror surface's fill, eq. 6 or 33)."""
         return self.consts.n0_hl if self.laplacian_form == LAP_HL else self.consts.n0_lap
+
+    def ppe_row(self, **changes) -> PpeRow:
+        """The PPE row's parameter record (:data:`mpsflow.operators.PpeRow`), ``changes`` replaced."""
+        row = PpeRow(re=float(self.re_n), d_over_n0=float(self.d_over_n0), n0=float(self.consts.n0),
+                     gamma=float(self.gamma), rho=float(self.rho), dt=float(self.dt), re_lap=float(self.re_lap),
+                     lap_coef=float(self.ppe_lap_coef), n0_lap=float(self.ppe_n0_lap),
+                     div_form=int(self.divergence_form), dim=int(self.dim), src_form=int(self.source_form),
+                     lap_form=int(self.laplacian_form), compress=float(self.compressibility),
+                     insulate_dry_walls=bool(self.insulate_dry_walls))
+        return row._replace(**changes) if changes else row
+
+    def correction(self, **changes) -> Correction:
+        """The velocity correction's parameter record (:data:`mpsflow.operators.Correction`),
+        ``changes`` replaced (a test's dt = 1, rho = -1 gives V = <grad P>)."""
+        rec = Correction(re=float(self.re_n), d_over_n0=float(self.d_over_n0), form=int(self.gradient_form),
+                         n0=float(self.consts.n0), dim=int(self.dim), dt=float(self.dt), rho=float(self.rho),
+                         ds_dist=float(self.ds_dist), alpha=float(self.repulsion_memory))
+        return rec._replace(**changes) if changes else rec
 
     @property
     def skin(self) -> float:
