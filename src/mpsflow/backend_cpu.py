@@ -19,6 +19,7 @@ from . import operators as op
 from .multigrid import CellMultigrid
 from .particles import FLUID, ParticleSet, normal_or_placeholder
 from .pressure import solve_pcg, solve_pcg_preconditioned
+from .stages import LOOPS, StageSequence
 
 NBLOCKS = 256  # fixed reduction blocks: deterministic sums for any number of threads
 
@@ -735,8 +736,19 @@ class CpuState:
     upper: object = None  # backend_cpu.UpperTriangle: the PPE matrix's upper half for CG's products
     pos_build: np.ndarray = None  # positions the neighbour list was built at
 
+    # The particle arrays under the names the shared stages use (mpsflow.stages), those of the CUDA state.
+    n = property(lambda self: self.p.n)
+    ptype = property(lambda self: self.p.ptype)
+    pressure = property(lambda self: self.p.pressure)
+    pmem = property(lambda self: self.p.pressure_memory)
+    ndens = property(lambda self: self.p.number_density)
+    surface = property(lambda self: self.p.free_surface)
+    normal = property(lambda self: normal_or_placeholder(self.p))  # eq. (48)'s normals, or a (3, 1) placeholder
+    pos = property(lambda self: self.p.pos, lambda self, v: setattr(self.p, "pos", v))
+    vel = property(lambda self: self.p.vel, lambda self, v: setattr(self.p, "vel", v))
 
-class CpuBackend:
+
+class CpuBackend(StageSequence):
     """All CPU cores through Numba ``parallel=True`` (thread count: ``numba.set_num_threads``)."""
 
     name = "cpu"
@@ -774,6 +786,20 @@ class CpuBackend:
 
         return gauge_tops(s.p.pos, s.p.ptype, s.p.number_density, points, radii, up, n_min)
 
+    # -------------------------------------------------------------- the shared stages' primitives
+    def launch(self, name: str, s: CpuState, *args):
+        _LOOPS[name](*args)
+
+    def neighbour_list(self, s: CpuState) -> tuple:
+        return s.nbr, s.nbr_base, s.nbr_count, 1
+
+    def move_walls(self, s: CpuState, walls, pos_out, vel_out):
+        move_walls(s.p.pos, s.p.body, walls[0], walls[1], pos_out, vel_out)
+
+    def fluid_stats(self, s: CpuState, pos_a, pos_b, vel) -> tuple[float, float, int]:
+        vmax, moved, surf = fluid_stats(pos_a, pos_b, vel, s.p.ptype, s.p.free_surface)
+        return float(vmax), float(moved), int(surf)
+
     # -------------------------------------------------------------- stages
     def build_neighbours(self, s: CpuState, reorder=False, at_star=False, radius=None):
         pm = s.params
@@ -805,12 +831,6 @@ class CpuBackend:
         (shift, velocity), :meth:`mpsflow.motion.WallMotions.step`)."""
         move_walls(s.p.pos, s.p.body, np.zeros_like(walls[1]), walls[1], s.p.pos, s.p.vel)
 
-    def viscosity_and_gravity(self, s: CpuState):
-        pm = s.params
-        gx, gy, gz = pm.gravity
-        viscosity_gravity(s.p.pos, s.p.vel, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_lap, pm.lap_coef,
-                            pm.nu, pm.dt, gx, gy, gz, s.vel_star)
-
     def predict_positions(self, s: CpuState, walls=None) -> float:
         """r* = r + dt V*, moving walls to the step's end (``walls``: the bodies' (shift,
         velocity), :meth:`mpsflow.motion.WallMotions.step`), then collisions; returns the largest
@@ -823,25 +843,7 @@ class CpuBackend:
             collision(s.pos_star, s.vel_star, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.collision_dist,
                         pm.restitution, pm.dt, s.vel_tmp, s.pos_star)
             s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
-        _, moved, _ = fluid_stats(s.pos_star, s.pos_build, s.vel_star, s.p.ptype, s.p.free_surface)
-        return float(moved)
-
-    def drift_since_build(self, s: CpuState) -> float:
-        """Largest fluid displacement since the neighbour list was built."""
-        return float(fluid_stats(s.p.pos, s.pos_build, s.p.vel, s.p.ptype, s.p.free_surface)[1])
-
-    def number_density_and_free_surface(self, s: CpuState, at_star=True):
-        pm = s.params
-        pos = s.pos_star if at_star else s.p.pos
-        number_density_and_surface(pos, s.p.ptype, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_n, pm.consts.n0,
-                                     pm.d_over_n0, pm.low, pm.high, pm.alpha_f0, pm.solve_surface,
-                                     s.p.number_density, s.p.free_surface, s.bc)
-
-    def assemble_pressure_equation(self, s: CpuState):
-        pm = s.params
-        ppe_system(s.pos_star, s.vel_star, s.p.ptype, s.bc, s.p.free_surface, s.p.number_density,
-                   normal_or_placeholder(s.p), s.p.pressure_memory if pm.bulk_relaxation > 0.0 else s.p.pressure,
-                   s.nbr, s.nbr_base, s.nbr_count, 1, pm.ppe_row(), s.b, s.row_len, s.col, s.val, s.diag)
+        return self.fluid_stats(s, s.pos_star, s.pos_build, s.vel_star)[1]
 
     def solve_pressure(self, s: CpuState):
         pm = s.params
@@ -885,39 +887,6 @@ class CpuBackend:
         the case clips."""
         clip_and_zero(s.p.pressure, s.bc, s.params.clip)
 
-    def correct_predicted_velocity(self, s: CpuState):
-        """V* - dt/rho <grad P> (eq. 14, at r*) in place of V* for the next PPE assembly; V* kept
-        aside until :meth:`restore_predicted_velocity` (docs/method.md eq. 53)."""
-        pm = s.params
-        gradient_correction(s.pos_star, s.vel_star, s.p.pressure, s.p.ptype, s.p.pressure_memory, s.nbr, s.nbr_base,
-                            s.nbr_count, 1, pm.correction(), s.vel_tmp)
-        s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
-
-    def restore_predicted_velocity(self, s: CpuState):
-        s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
-
-    def relax_pressure_memory(self, s: CpuState):
-        """docs/method.md eq. (52): the bulk viscosity's remembered pressure follows the solved one."""
-        relax_memory(s.p.pressure, s.p.pressure_memory, s.params.bulk_relaxation)
-
-    def correct_velocity_and_position(self, s: CpuState, walls=None):
-        pm = s.params
-        gradient_correction(s.pos_star, s.vel_star, s.p.pressure, s.p.ptype, s.p.pressure_memory, s.nbr, s.nbr_base,
-                            s.nbr_count, 1, pm.correction(), s.p.vel)
-        move(s.p.pos, s.p.vel, s.p.ptype, pm.dt, s.pos_star)  # r^{n+1} = r^n + dt V^{n+1}
-        if walls is not None:  # the same positions as predict_positions gave them
-            move_walls(s.p.pos, s.p.body, walls[0], walls[1], s.pos_star, s.p.vel)
-        s.p.pos, s.pos_star = s.pos_star, s.p.pos
-        vmax, _, surf = fluid_stats(s.p.pos, s.p.pos, s.p.vel, s.p.ptype, s.p.free_surface)
-        return float(vmax), int(surf)
-
-    def shift_particles(self, s: CpuState):
-        """docs/method.md eqs. (37), (38) at r^{n+1}: the fluid particles shifted."""
-        pm = s.params
-        shift(s.p.pos, s.p.vel, s.p.ptype, s.p.free_surface, s.nbr, s.nbr_base, s.nbr_count, 1, pm.re_n,
-                pm.consts.n0, pm.shifting_coef, pm.shifting_cap, s.pos_star)
-        s.p.pos, s.pos_star = s.pos_star, s.p.pos
-
     def remove_escaped_particles(self, s: CpuState, offset=None) -> int:
         """Fluid out of the domain or inside a solid; ``offset``: the tank's displacement (its
         solid grid moves with it)."""
@@ -945,3 +914,6 @@ class CpuBackend:
         self.build_neighbours(s)
         s.pos_star[:] = s.p.pos
         self.number_density_and_free_surface(s)
+
+
+_LOOPS = {name: globals()[name] for name in LOOPS}  # the shared stages' loops (mpsflow.stages)

@@ -23,9 +23,9 @@ from numba import cuda, float64, int64
 from . import multigrid as mg
 from . import neighbours as nb
 from . import operators as op
-from .particles import FLUID, ParticleSet
-from .particles import normal_or_placeholder
 from .multigrid import CellMultigrid
+from .particles import FLUID, ParticleSet, normal_or_placeholder
+from .stages import LOOPS, StageSequence
 
 SIM = os.environ.get("NUMBA_ENABLE_CUDASIM", "0") == "1"
 # The simulator runs each thread as a Python thread: it uses small blocks and plain atomics unless
@@ -789,7 +789,7 @@ class CudaState:
     """Device arrays of a run (names as in the CPU state)."""
 
 
-class CudaBackend:
+class CudaBackend(StageSequence):
     """One GPU (numba-cuda); float64 or float32 storage (sums and reductions in float64)."""
 
     name = "cuda"
@@ -890,6 +890,10 @@ class CudaBackend:
                                             cuda.to_device(np.asarray(radii, dtype=np.float64)), up, float(n_min), out)
         return out.copy_to_host()
 
+    # -------------------------------------------------------------- the shared stages' primitives
+    def launch(self, name: str, s, *args):
+        KERNELS[name][_blocks(s.n), TPB](*args)
+
     # -------------------------------------------------------------- stages
     def build_neighbours(self, s, reorder=False, at_star=False, radius=None):
         pm, g = s.params, s.grid
@@ -936,16 +940,10 @@ class CudaBackend:
             k_gather[nb_, TPB](src, dst, order)
             setattr(s, name, dst)
 
-    def _nbr(self, s):
+    def neighbour_list(self, s) -> tuple:
         return s.nbr, s.nbr_base, s.nbr_count, s.stride
 
-    def viscosity_and_gravity(self, s):
-        pm = s.params
-        gx, gy, gz = pm.gravity
-        k_viscosity_gravity[_blocks(s.n), TPB](s.pos, s.vel, s.ptype, *self._nbr(s), pm.re_lap, pm.lap_coef,
-                                                 pm.nu, pm.dt, gx, gy, gz, s.vel_star)
-
-    def _stats(self, s, pos_a, pos_b, vel):
+    def fluid_stats(self, s, pos_a, pos_b, vel) -> tuple[float, float, int]:
         self.stats.copy_to_device(np.zeros(4))
         k_fluid_stats[_blocks(s.n), TPB](pos_a, pos_b, vel, s.ptype, s.surface, self.stats)
         h = self.stats.copy_to_host()
@@ -959,7 +957,7 @@ class CudaBackend:
             s.walls_zero = cuda.to_device(np.zeros_like(walls[0], dtype=np.float64))
         return s.walls_dev
 
-    def _move_walls(self, s, walls, pos_out, vel_out):
+    def move_walls(self, s, walls, pos_out, vel_out):
         shift, vwall = self._walls_on_device(s, walls)
         k_move_walls[_blocks(s.n), TPB](s.pos, s.body, shift, vwall, pos_out, vel_out)
 
@@ -974,30 +972,13 @@ class CudaBackend:
         nb_ = _blocks(s.n)
         k_move[nb_, TPB](s.pos, s.vel_star, s.ptype, pm.dt, s.pos_star)
         if walls is not None:
-            self._move_walls(s, walls, s.pos_star, s.vel_star)
+            self.move_walls(s, walls, s.pos_star, s.vel_star)
         if pm.collision:
-            k_collision[nb_, TPB](s.pos_star, s.vel_star, s.ptype, *self._nbr(s), pm.collision_dist,
+            k_collision[nb_, TPB](s.pos_star, s.vel_star, s.ptype, *self.neighbour_list(s), pm.collision_dist,
                                   pm.restitution, s.vel_tmp)
             k_collision_move[nb_, TPB](s.pos_star, s.vel_star, s.vel_tmp, pm.dt)
             s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
-        return self._stats(s, s.pos_star, s.pos_build, s.vel_star)[1]
-
-    def drift_since_build(self, s) -> float:
-        """Largest fluid displacement since the neighbour list was built."""
-        return self._stats(s, s.pos, s.pos_build, s.vel)[1]
-
-    def number_density_and_free_surface(self, s, at_star=True):
-        pm = s.params
-        pos = s.pos_star if at_star else s.pos
-        k_number_density_and_surface[_blocks(s.n), TPB](pos, s.ptype, *self._nbr(s), pm.re_n, pm.consts.n0,
-                                                         pm.d_over_n0, pm.low, pm.high, pm.alpha_f0, pm.solve_surface,
-                                                         s.ndens, s.surface, s.bc)
-
-    def assemble_pressure_equation(self, s):
-        pm = s.params
-        k_ppe_system[_blocks(s.n), TPB](s.pos_star, s.vel_star, s.ptype, s.bc, s.surface, s.ndens, s.normal,
-                                        s.pmem if pm.bulk_relaxation > 0.0 else s.pressure, *self._nbr(s),
-                                        pm.ppe_row(), s.b, s.row_len, s.col, s.val, s.diag)
+        return self.fluid_stats(s, s.pos_star, s.pos_build, s.vel_star)[1]
 
     def solve_pressure(self, s):
         pm = s.params
@@ -1035,40 +1016,6 @@ class CudaBackend:
         the case clips."""
         k_clip_and_zero[_blocks(s.n), TPB](s.pressure, s.bc, s.params.clip)
 
-    def correct_predicted_velocity(self, s):
-        """V* - dt/rho <grad P> (eq. 14, at r*) in place of V* for the next PPE assembly; V* kept
-        aside until :meth:`restore_predicted_velocity` (docs/method.md eq. 53)."""
-        pm = s.params
-        k_gradient_correction[_blocks(s.n), TPB](s.pos_star, s.vel_star, s.pressure, s.ptype, s.pmem, *self._nbr(s),
-                                                 pm.correction(), s.vel_tmp)
-        s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
-
-    def restore_predicted_velocity(self, s):
-        s.vel_star, s.vel_tmp = s.vel_tmp, s.vel_star
-
-    def relax_pressure_memory(self, s):
-        """docs/method.md eq. (52): the bulk viscosity's remembered pressure follows the solved one."""
-        k_relax_memory[_blocks(s.n), TPB](s.pressure, s.pmem, s.params.bulk_relaxation)
-
-    def correct_velocity_and_position(self, s, walls=None):
-        pm = s.params
-        nb_ = _blocks(s.n)
-        k_gradient_correction[nb_, TPB](s.pos_star, s.vel_star, s.pressure, s.ptype, s.pmem, *self._nbr(s),
-                                        pm.correction(), s.vel)
-        k_move[nb_, TPB](s.pos, s.vel, s.ptype, pm.dt, s.pos_star)
-        if walls is not None:
-            self._move_walls(s, walls, s.pos_star, s.vel)
-        s.pos, s.pos_star = s.pos_star, s.pos
-        vmax, _, surf = self._stats(s, s.pos, s.pos, s.vel)
-        return vmax, surf
-
-    def shift_particles(self, s):
-        """docs/method.md eqs. (37), (38) at r^{n+1}: the fluid particles shifted."""
-        pm = s.params
-        k_shift[_blocks(s.n), TPB](s.pos, s.vel, s.ptype, s.surface, *self._nbr(s), pm.re_n, pm.consts.n0,
-                                   pm.shifting_coef, pm.shifting_cap, s.pos_star)
-        s.pos, s.pos_star = s.pos_star, s.pos
-
     def remove_escaped_particles(self, s, offset=None) -> int:
         lo, hi = s.domain.lo, s.domain.hi
         self.stats.copy_to_device(np.zeros(4))
@@ -1098,3 +1045,7 @@ class CudaBackend:
         self.build_neighbours(s)
         s.pos_star.copy_to_device(s.pos)
         self.number_density_and_free_surface(s)
+
+
+#: The kernels the shared stages launch by name (mpsflow.stages.LOOPS): ``k_<name>`` for each CPU loop.
+KERNELS = {name: globals()[f"k_{name}"] for name in LOOPS}
