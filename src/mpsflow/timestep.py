@@ -26,10 +26,8 @@ from .config import Case
 from .geometry import Domain
 from .neighbours import CellGrid
 from .lattice import LatticeConstants, lattice_constants
-from .operators import Correction, PpeRow
+from .operators import LAP_HL, Correction, PpeRow
 from .particles import FLUID, GHOST, ParticleSet
-
-LAP_HL = models.code("laplacian", "hl")
 
 STAGES = ("neighbours", "viscosity", "predict", "number_density", "ppe_assemble", "ppe_solve",
           "correct", "shift", "escape")
